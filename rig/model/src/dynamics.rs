@@ -1,0 +1,538 @@
+//! The tail–body equations of motion (paper eq. 1–8, 11) and their fixed-step
+//! integrator: the heart of the model crate, used by the studies beside it and
+//! by the emulator's firmware twin.
+//!
+//! # Geometry and the derivation of eq. 7
+//! The body's centre of mass sits a distance `b` ahead of the pin; the tail's
+//! point mass `m_t` sits a distance `l` behind the pin. With body yaw `θ`,
+//! tail yaw `φ` (both absolute) and `ψ = θ − φ` (eq. 1), the vector from the
+//! tail mass to the body's centre of mass is `d = b·e(θ) + l·e(φ)`. Friction
+//! acts as a pure moment (no net force), so the system's centre of mass does
+//! not accelerate and the body and tail sit at `+m_t/M·d` and `−m_b/M·d` from
+//! it. The kinetic energy is then
+//!
+//! ```text
+//! T = ½ (I_b + k b²) θ̇² + ½ k l² φ̇² + k b l cos ψ θ̇ φ̇,   k = m_b m_t / M  (eq. 8)
+//! ```
+//!
+//! and Lagrange's equations with the motor torque `T` acting on the tail and
+//! `−T` on the body give
+//!
+//! ```text
+//! [ I_b + k b²   k b l cos ψ ] [θ̈]   [ −T + M_f − k b l sin ψ φ̇² ]
+//! [ k b l cos ψ  k l²        ] [φ̈] = [  T       + k b l sin ψ θ̇² ]
+//! ```
+//!
+//! The mass matrix is the paper's. **The first row's velocity term is printed
+//! in the paper with a plus sign; the derivation gives a minus.** The two
+//! rows must be mirror images under swapping body and tail (which flips the
+//! sign of ψ), and only the minus conserves angular momentum in free fall: the
+//! test `printed_sign_of_eq7_breaks_conservation` shows the drift the printed
+//! sign causes. This module uses the derived sign.
+//!
+//! # Contacts
+//! Two switches change the system between steps, never inside one:
+//! - the body against the ground sticks (`θ̇ = 0` held by static friction up
+//!   to `μ_s (m_b + m_t) g r_eff`) or slides (kinetic friction, eq. 11);
+//! - the tail swings free or rests against one of its two housing stops. A
+//!   free tail reaching a stop is an impact that conserves the system's
+//!   angular momentum and reverses the relative speed times the restitution.
+//!
+//! Within a step the contact state is fixed and the smooth equations are
+//! integrated by classical Runge–Kutta (RK4) at the step size handed in.
+
+use crate::params::{GRAVITY, RobotParams};
+
+/// Default integration step, s. At 10 µs the free-fall results agree with a
+/// step of half the size to better than 1e-7 relative, and 1 ms of firmware
+/// time is a whole number of steps.
+pub const DEFAULT_STEP: f64 = 1e-5;
+
+/// Below this relative tail speed after an impact (rad/s) the tail is taken
+/// to rest against the stop instead of bouncing on.
+const REST_SPEED: f64 = 1e-2;
+
+/// A rebound the drive would cancel within this many steps is too short to
+/// resolve at the step size: the tail rests on the stop instead of
+/// chattering against it once a step.
+const RESOLVABLE_BOUNCE_STEPS: f64 = 4.0;
+
+/// The ground under the legs, as effective Coulomb friction coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ground {
+    /// Kinetic (sliding) coefficient, the paper's `μ_d`.
+    pub mu_kinetic: f64,
+    /// Static coefficient: how much moment the stuck body can resist before
+    /// it breaks free.
+    pub mu_static: f64,
+}
+
+impl Ground {
+    /// No ground contact: the robot in free fall.
+    pub const FREE_FALL: Ground = Ground {
+        mu_kinetic: 0.0,
+        mu_static: 0.0,
+    };
+
+    /// One effective coefficient for sticking and sliding alike, as the
+    /// paper's model uses.
+    pub fn coulomb(mu: f64) -> Self {
+        Ground {
+            mu_kinetic: mu,
+            mu_static: mu,
+        }
+    }
+}
+
+/// What drives the system during a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Inputs {
+    /// Tail motor effort in `-1..=1` (PWM duty with sign). Positive drives
+    /// the tail towards larger `φ − θ`, which yaws the body negatively.
+    pub tail_effort: f64,
+    /// Any other moment on the body about the vertical, N·m (legged
+    /// steering, for the emulator). Positive yaws the body positively.
+    pub body_moment: f64,
+}
+
+/// The body's contact with the ground.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyContact {
+    /// Held by static friction; `θ̇ = 0`.
+    Stuck,
+    /// Sliding with positive yaw rate; friction acts negatively.
+    SlidingPositive,
+    /// Sliding with negative yaw rate; friction acts positively.
+    SlidingNegative,
+}
+
+/// The tail's contact with its housing stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TailContact {
+    /// Swinging freely between the stops.
+    Free,
+    /// Resting against the stop at `ψ = stop_min`.
+    AtMinStop,
+    /// Resting against the stop at `ψ = stop_max`.
+    AtMaxStop,
+}
+
+/// The full state of the tail–body system.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State {
+    /// Time since the start, s.
+    pub time: f64,
+    /// Body yaw θ, rad.
+    pub theta: f64,
+    /// Tail yaw φ, rad.
+    pub phi: f64,
+    /// Body yaw rate θ̇, rad/s.
+    pub theta_dot: f64,
+    /// Tail yaw rate φ̇, rad/s.
+    pub phi_dot: f64,
+    /// Work the motor has done on the system since the start, J.
+    pub motor_work: f64,
+    /// Body–ground contact.
+    pub body: BodyContact,
+    /// Tail–stop contact.
+    pub tail: TailContact,
+    /// Number of tail impacts on a stop since the start.
+    pub stop_impacts: u32,
+}
+
+impl State {
+    /// At rest at time zero: body yaw `theta`, tail at relative angle `psi`,
+    /// the body stuck, the tail free (or resting on a stop if `psi` is one).
+    pub fn at_rest(params: &RobotParams, theta: f64, psi: f64) -> Self {
+        let tail = if psi <= params.tail.stop_min {
+            TailContact::AtMinStop
+        } else if psi >= params.tail.stop_max {
+            TailContact::AtMaxStop
+        } else {
+            TailContact::Free
+        };
+        let psi = psi.clamp(params.tail.stop_min, params.tail.stop_max);
+        State {
+            time: 0.0,
+            theta,
+            phi: theta - psi,
+            theta_dot: 0.0,
+            phi_dot: 0.0,
+            motor_work: 0.0,
+            body: BodyContact::Stuck,
+            tail,
+            stop_impacts: 0,
+        }
+    }
+
+    /// Relative tail angle ψ = θ − φ (eq. 1), rad.
+    pub fn psi(&self) -> f64 {
+        self.theta - self.phi
+    }
+
+    /// Relative tail speed ψ̇, rad/s.
+    pub fn psi_dot(&self) -> f64 {
+        self.theta_dot - self.phi_dot
+    }
+}
+
+/// The continuous part of the state that RK4 integrates.
+#[derive(Debug, Clone, Copy)]
+struct Smooth {
+    theta: f64,
+    phi: f64,
+    theta_dot: f64,
+    phi_dot: f64,
+    motor_work: f64,
+}
+
+impl Smooth {
+    fn of(s: &State) -> Self {
+        Smooth {
+            theta: s.theta,
+            phi: s.phi,
+            theta_dot: s.theta_dot,
+            phi_dot: s.phi_dot,
+            motor_work: s.motor_work,
+        }
+    }
+
+    fn axpy(&self, h: f64, d: &Smooth) -> Smooth {
+        Smooth {
+            theta: self.theta + h * d.theta,
+            phi: self.phi + h * d.phi,
+            theta_dot: self.theta_dot + h * d.theta_dot,
+            phi_dot: self.phi_dot + h * d.phi_dot,
+            motor_work: self.motor_work + h * d.motor_work,
+        }
+    }
+}
+
+/// Mass matrix entries at one relative angle.
+#[derive(Debug, Clone, Copy)]
+struct MassMatrix {
+    m11: f64,
+    m12: f64,
+    m22: f64,
+    /// `k b l sin ψ`, the coefficient of the velocity terms.
+    coupling_sin: f64,
+}
+
+impl MassMatrix {
+    fn sum(&self) -> f64 {
+        self.m11 + 2.0 * self.m12 + self.m22
+    }
+}
+
+/// Integrates the tail–body system with a fixed step.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    params: RobotParams,
+    step: f64,
+    state: State,
+    reduced_mass: f64,
+    normal_moment_arm: f64,
+}
+
+impl Simulator {
+    /// A simulator of `params` from `initial`, integrating with step `step`
+    /// (s; see [`DEFAULT_STEP`]).
+    pub fn new(params: RobotParams, initial: State, step: f64) -> Self {
+        Simulator {
+            reduced_mass: params.reduced_mass(),
+            normal_moment_arm: params.total_mass() * GRAVITY * params.friction_radius(),
+            params,
+            step,
+            state: initial,
+        }
+    }
+
+    /// The current state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// The parameters being simulated.
+    pub fn params(&self) -> &RobotParams {
+        &self.params
+    }
+
+    /// The integration step, s.
+    pub fn step_size(&self) -> f64 {
+        self.step
+    }
+
+    fn mass_matrix(&self, psi: f64) -> MassMatrix {
+        let k = self.reduced_mass;
+        let (b, l) = (self.params.body_half_length, self.params.tail.length);
+        let (sin, cos) = psi.sin_cos();
+        MassMatrix {
+            m11: self.params.body_yaw_inertia + k * b * b,
+            m12: k * b * l * cos,
+            m22: k * l * l,
+            coupling_sin: k * b * l * sin,
+        }
+    }
+
+    /// Tail torque (N·m, acting on the tail, its reaction on the body) for
+    /// the given relative rate `phi_dot - theta_dot` and effort.
+    pub fn tail_torque(&self, tail_rate_relative: f64, effort: f64) -> f64 {
+        let effort = effort.clamp(-1.0, 1.0);
+        if effort == 0.0 {
+            return 0.0;
+        }
+        let drive = effort.signum();
+        let motor_speed = drive * self.params.gear_ratio * tail_rate_relative;
+        drive * self.params.torque_gain() * self.params.motor.torque(motor_speed, effort.abs())
+    }
+
+    /// Total angular momentum of body and tail about the system's centre of
+    /// mass, kg·m²/s (the sum of eq. 2 and eq. 3).
+    pub fn angular_momentum(&self, s: &State) -> f64 {
+        let m = self.mass_matrix(s.psi());
+        (m.m11 + m.m12) * s.theta_dot + (m.m12 + m.m22) * s.phi_dot
+    }
+
+    /// Kinetic energy of body and tail, J.
+    pub fn kinetic_energy(&self, s: &State) -> f64 {
+        let m = self.mass_matrix(s.psi());
+        0.5 * (m.m11 * s.theta_dot * s.theta_dot
+            + 2.0 * m.m12 * s.theta_dot * s.phi_dot
+            + m.m22 * s.phi_dot * s.phi_dot)
+    }
+
+    /// Forces on the two rows without ground friction: `(f1, f2)`.
+    fn free_forces(&self, x: &Smooth, m: &MassMatrix, inputs: &Inputs) -> (f64, f64) {
+        let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
+        let f1 = -torque + inputs.body_moment - m.coupling_sin * x.phi_dot * x.phi_dot;
+        let f2 = torque + m.coupling_sin * x.theta_dot * x.theta_dot;
+        (f1, f2)
+    }
+
+    /// Time derivative of the smooth state under fixed contacts.
+    fn derivative(
+        &self,
+        x: &Smooth,
+        body: BodyContact,
+        tail: TailContact,
+        inputs: &Inputs,
+        ground: &Ground,
+    ) -> Smooth {
+        let m = self.mass_matrix(x.theta - x.phi);
+        let (f1, f2) = self.free_forces(x, &m, inputs);
+        let friction = match body {
+            BodyContact::Stuck => 0.0,
+            BodyContact::SlidingPositive => -ground.mu_kinetic * self.normal_moment_arm,
+            BodyContact::SlidingNegative => ground.mu_kinetic * self.normal_moment_arm,
+        };
+        let (theta_dd, phi_dd) = match (body, tail) {
+            (BodyContact::Stuck, TailContact::Free) => (0.0, f2 / m.m22),
+            (BodyContact::Stuck, _) => (0.0, 0.0),
+            (_, TailContact::Free) => {
+                let f1 = f1 + friction;
+                let det = m.m11 * m.m22 - m.m12 * m.m12;
+                (
+                    (m.m22 * f1 - m.m12 * f2) / det,
+                    (m.m11 * f2 - m.m12 * f1) / det,
+                )
+            }
+            (_, _) => {
+                // Tail locked to the body: one rigid body, the motor torque
+                // and the stop's reaction are internal and cancel.
+                let alpha = (f1 + friction + f2) / m.sum();
+                (alpha, alpha)
+            }
+        };
+        let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
+        Smooth {
+            theta: x.theta_dot,
+            phi: x.phi_dot,
+            theta_dot: theta_dd,
+            phi_dot: phi_dd,
+            motor_work: torque * (x.phi_dot - x.theta_dot),
+        }
+    }
+
+    /// Settle which contacts hold at the start of a step: a stuck body whose
+    /// holding moment exceeds static friction breaks free, a tail resting on
+    /// a stop that would have to be pulled back leaves it.
+    fn resolve_contacts(&mut self, inputs: &Inputs, ground: &Ground) {
+        let x = Smooth::of(&self.state);
+        let m = self.mass_matrix(self.state.psi());
+        let (f1, f2) = self.free_forces(&x, &m, inputs);
+        // Two passes: releasing one contact can change what the other needs.
+        for _ in 0..2 {
+            let s = &mut self.state;
+            if s.tail != TailContact::Free {
+                // Stop reaction on the tail (its reaction on the body is the
+                // opposite) needed to keep ψ̈ = 0.
+                let alpha = match s.body {
+                    BodyContact::Stuck => 0.0,
+                    BodyContact::SlidingPositive => {
+                        (f1 + f2 - ground.mu_kinetic * self.normal_moment_arm) / m.sum()
+                    }
+                    BodyContact::SlidingNegative => {
+                        (f1 + f2 + ground.mu_kinetic * self.normal_moment_arm) / m.sum()
+                    }
+                };
+                let reaction = (m.m12 + m.m22) * alpha - f2;
+                let holds = match s.tail {
+                    TailContact::AtMaxStop => reaction >= 0.0,
+                    TailContact::AtMinStop => reaction <= 0.0,
+                    TailContact::Free => true,
+                };
+                if !holds {
+                    s.tail = TailContact::Free;
+                }
+            }
+            if s.body == BodyContact::Stuck {
+                // Friction moment needed to keep θ̈ = 0 under the current
+                // tail contact.
+                let needed = match s.tail {
+                    TailContact::Free => m.m12 * (f2 / m.m22) - f1,
+                    _ => -(f1 + f2),
+                };
+                if needed.abs() > ground.mu_static * self.normal_moment_arm {
+                    // Friction opposes the motion, so the body starts to
+                    // slide against the sign of the moment it needed.
+                    s.body = if needed < 0.0 {
+                        BodyContact::SlidingPositive
+                    } else {
+                        BodyContact::SlidingNegative
+                    };
+                }
+            }
+        }
+    }
+
+    /// Advance one step under `inputs` on `ground`.
+    pub fn step(&mut self, inputs: &Inputs, ground: &Ground) {
+        self.resolve_contacts(inputs, ground);
+        let (body, tail) = (self.state.body, self.state.tail);
+        let h = self.step;
+        let x0 = Smooth::of(&self.state);
+        let psi_dot_before = self.state.psi_dot();
+        let k1 = self.derivative(&x0, body, tail, inputs, ground);
+        let k2 = self.derivative(&x0.axpy(h / 2.0, &k1), body, tail, inputs, ground);
+        let k3 = self.derivative(&x0.axpy(h / 2.0, &k2), body, tail, inputs, ground);
+        let k4 = self.derivative(&x0.axpy(h, &k3), body, tail, inputs, ground);
+        let x = Smooth {
+            theta: x0.theta + h / 6.0 * (k1.theta + 2.0 * k2.theta + 2.0 * k3.theta + k4.theta),
+            phi: x0.phi + h / 6.0 * (k1.phi + 2.0 * k2.phi + 2.0 * k3.phi + k4.phi),
+            theta_dot: x0.theta_dot
+                + h / 6.0 * (k1.theta_dot + 2.0 * k2.theta_dot + 2.0 * k3.theta_dot + k4.theta_dot),
+            phi_dot: x0.phi_dot
+                + h / 6.0 * (k1.phi_dot + 2.0 * k2.phi_dot + 2.0 * k3.phi_dot + k4.phi_dot),
+            motor_work: x0.motor_work
+                + h / 6.0
+                    * (k1.motor_work + 2.0 * k2.motor_work + 2.0 * k3.motor_work + k4.motor_work),
+        };
+        let s = &mut self.state;
+        s.time += h;
+        s.theta = x.theta;
+        s.phi = x.phi;
+        s.theta_dot = x.theta_dot;
+        s.phi_dot = x.phi_dot;
+        s.motor_work = x.motor_work;
+        self.stop_sliding_body_that_reversed(ground);
+        let psi_dot_gain = (self.state.psi_dot() - psi_dot_before).abs();
+        self.hit_stops(psi_dot_gain * RESOLVABLE_BOUNCE_STEPS);
+    }
+
+    /// Advance by whole steps until `duration` (s) more has passed.
+    pub fn run_for(&mut self, duration: f64, inputs: &Inputs, ground: &Ground) {
+        let steps = (duration / self.step).round() as u64;
+        for _ in 0..steps {
+            self.step(inputs, ground);
+        }
+    }
+
+    /// Kinetic friction cannot reverse a slide: a body whose yaw rate crossed
+    /// zero during the step comes to rest, through a friction impulse on the
+    /// body row alone (so the tail's share of the momentum stays right); the
+    /// next step's contact check decides whether it stays stuck.
+    fn stop_sliding_body_that_reversed(&mut self, ground: &Ground) {
+        let s = self.state;
+        let reversed = match s.body {
+            BodyContact::Stuck => false,
+            BodyContact::SlidingPositive => s.theta_dot <= 0.0,
+            BodyContact::SlidingNegative => s.theta_dot >= 0.0,
+        };
+        if !reversed {
+            return;
+        }
+        if ground.mu_kinetic == 0.0 {
+            // Without friction nothing stops the body: it just turns back.
+            self.state.body = if s.theta_dot > 0.0 {
+                BodyContact::SlidingPositive
+            } else {
+                BodyContact::SlidingNegative
+            };
+            return;
+        }
+        let m = self.mass_matrix(s.psi());
+        let s = &mut self.state;
+        if s.tail == TailContact::Free {
+            // Impulse J on the θ row only: Δv = M⁻¹ (J, 0), chosen so Δθ̇ = −θ̇.
+            let det = m.m11 * m.m22 - m.m12 * m.m12;
+            let impulse = -s.theta_dot * det / m.m22;
+            s.phi_dot += -m.m12 / det * impulse;
+        } else {
+            s.phi_dot -= s.theta_dot;
+        }
+        s.theta_dot = 0.0;
+        s.body = BodyContact::Stuck;
+    }
+
+    /// A free tail that passed a stop during the step is put back on the stop
+    /// and the impact exchanges momentum: the system's angular momentum is
+    /// conserved (the impulse is internal) and the relative speed reverses,
+    /// scaled by the restitution.
+    /// A rebound slower than `min_bounce` (rad/s) ends at rest on the stop.
+    fn hit_stops(&mut self, min_bounce: f64) {
+        let tail = self.params.tail;
+        let s = self.state;
+        if s.tail != TailContact::Free {
+            return;
+        }
+        let psi = s.psi();
+        let (stop, contact) = if psi > tail.stop_max {
+            (tail.stop_max, TailContact::AtMaxStop)
+        } else if psi < tail.stop_min {
+            (tail.stop_min, TailContact::AtMinStop)
+        } else {
+            return;
+        };
+        let momentum = self.angular_momentum(&s);
+        let m = self.mass_matrix(stop);
+        let rebound = -tail.stop_restitution * s.psi_dot();
+        let rebound = if rebound.abs() < REST_SPEED.max(min_bounce) {
+            0.0
+        } else {
+            rebound
+        };
+        // θ̇ − φ̇ = rebound and (m11+m12) θ̇ + (m12+m22) φ̇ = momentum.
+        let theta_dot = (momentum + (m.m12 + m.m22) * rebound) / m.sum();
+        let s = &mut self.state;
+        s.phi = s.theta - stop;
+        s.theta_dot = theta_dot;
+        s.phi_dot = theta_dot - rebound;
+        s.stop_impacts += 1;
+        if rebound == 0.0 {
+            s.tail = contact;
+        }
+        // An impulse overwhelms any finite static friction, and sets the
+        // direction of any slide that follows.
+        s.body = if theta_dot > 0.0 {
+            BodyContact::SlidingPositive
+        } else if theta_dot < 0.0 {
+            BodyContact::SlidingNegative
+        } else {
+            BodyContact::Stuck
+        };
+    }
+}
+
+#[cfg(test)]
+#[path = "dynamics_tests.rs"]
+mod tests;
