@@ -1,0 +1,412 @@
+//! Robot and motor description files (`fixtures/robots/*.toml`,
+//! `fixtures/motors/*.toml`): the raw TOML schemas with units in their key
+//! names, and their validation into the model's SI parameter types.
+//!
+//! Stage one is serde with unknown keys denied; stage two checks each value's
+//! range. Every error names the file, line, column and key, and says what
+//! would be valid.
+
+use crate::location::LineColumn;
+use rig_model::{MotorCurve, RobotParams, TailParams};
+use serde::Deserialize;
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+const RPM: f64 = 2.0 * PI / 60.0;
+const DEG: f64 = PI / 180.0;
+
+/// A description file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum FixtureError {
+    /// The file could not be read.
+    #[error("{}: cannot read: {}{}", path.display(), reason(error), read_hint(error))]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why (in the message, so not also a `source`).
+        error: std::io::Error,
+    },
+    /// The file was read but something in it is wrong.
+    #[error("{}:{at}: {message}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Where in it.
+        at: LineColumn,
+        /// What is wrong, naming the key, and what would be valid.
+        message: String,
+    },
+}
+
+/// The reason without Rust's "(os error N)" suffix.
+fn reason(error: &std::io::Error) -> String {
+    let text = error.to_string();
+    match text.find(" (os error") {
+        Some(i) => text[..i].to_lowercase(),
+        None => text.to_lowercase(),
+    }
+}
+
+fn read_hint(error: &std::io::Error) -> &'static str {
+    match error.kind() {
+        std::io::ErrorKind::NotFound => {
+            " (check the path; relative paths in a file are relative to that file)"
+        }
+        _ => "",
+    }
+}
+
+/// A validated robot description.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Robot {
+    /// The robot's name.
+    pub name: String,
+    /// Its physical parameters, SI.
+    pub params: RobotParams,
+    /// The motor it uses.
+    pub motor: Motor,
+    /// The file it came from.
+    pub source: PathBuf,
+}
+
+/// A validated motor description.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motor {
+    /// The motor's name.
+    pub name: String,
+    /// Its torque–speed curve at the shaft, SI.
+    pub curve: MotorCurve,
+    /// Its electrical constants, when the file gives them.
+    pub electrical: Option<MotorElectrical>,
+    /// The file it came from.
+    pub source: PathBuf,
+}
+
+/// A motor's electrical constants, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorElectrical {
+    /// Supply voltage, V.
+    pub supply_voltage: f64,
+    /// Winding resistance, Ω.
+    pub winding_resistance: f64,
+    /// Torque constant, N·m/A (equal to the back-EMF constant in V·s/rad).
+    pub torque_constant: f64,
+    /// The driver's current limit, A.
+    pub current_limit: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobot {
+    name: String,
+    motor: Spanned<String>,
+    body: RawBody,
+    tail: RawTail,
+    drivetrain: RawDrivetrain,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBody {
+    mass_g: Spanned<f64>,
+    length_cm: Spanned<f64>,
+    width_cm: Spanned<f64>,
+    yaw_inertia_g_cm2: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTail {
+    length_cm: Spanned<f64>,
+    end_mass_g: Spanned<f64>,
+    spar_mass_g: Spanned<f64>,
+    range_deg: Spanned<[f64; 2]>,
+    stop_restitution: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDrivetrain {
+    gear_ratio: Spanned<f64>,
+    efficiency: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMotor {
+    name: String,
+    curve: RawCurve,
+    electrical: Option<RawElectrical>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+struct RawCurve {
+    plateau_torque_mNm: Spanned<f64>,
+    knee_speed_rpm: Spanned<f64>,
+    no_load_speed_rpm: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+struct RawElectrical {
+    supply_voltage_V: Spanned<f64>,
+    winding_resistance_ohm: Spanned<f64>,
+    torque_constant_mNm_per_A: Spanned<f64>,
+    current_limit_A: Spanned<f64>,
+}
+
+/// Checks values against their ranges, remembering the file for errors.
+struct Checker<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    fn invalid(&self, span: std::ops::Range<usize>, message: String) -> FixtureError {
+        FixtureError::Invalid {
+            path: self.path.to_path_buf(),
+            at: LineColumn::of_span(self.text, &span),
+            message,
+        }
+    }
+
+    /// `value` must be finite and above `min` (or at least `min` when
+    /// `inclusive`), and at most `max`.
+    fn range(
+        &self,
+        key: &str,
+        value: &Spanned<f64>,
+        min: f64,
+        inclusive: bool,
+        max: f64,
+    ) -> Result<f64, FixtureError> {
+        let v = *value.get_ref();
+        let above = if inclusive { v >= min } else { v > min };
+        if v.is_finite() && above && v <= max {
+            Ok(v)
+        } else {
+            let lower = if inclusive {
+                "at least"
+            } else {
+                "greater than"
+            };
+            Err(self.invalid(
+                value.span(),
+                format!("{key} = {v} is out of range: must be {lower} {min} and at most {max}"),
+            ))
+        }
+    }
+
+    fn positive(&self, key: &str, value: &Spanned<f64>) -> Result<f64, FixtureError> {
+        self.range(key, value, 0.0, false, f64::MAX)
+    }
+}
+
+fn read(path: &Path) -> Result<String, FixtureError> {
+    std::fs::read_to_string(path).map_err(|error| FixtureError::Read {
+        path: path.to_path_buf(),
+        error,
+    })
+}
+
+fn parse<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Result<T, FixtureError> {
+    toml::from_str(text).map_err(|e| FixtureError::Invalid {
+        path: path.to_path_buf(),
+        at: LineColumn::of_span(text, &e.span().unwrap_or(0..0)),
+        message: e.message().trim().replace('\n', " "),
+    })
+}
+
+/// Parse and validate a motor description from `text`; `path` names it in
+/// errors.
+pub fn parse_motor(path: &Path, text: &str) -> Result<Motor, FixtureError> {
+    let raw: RawMotor = parse(path, text)?;
+    let check = Checker { path, text };
+    let c = &raw.curve;
+    let plateau = check.positive("curve.plateau_torque_mNm", &c.plateau_torque_mNm)?;
+    let no_load = check.positive("curve.no_load_speed_rpm", &c.no_load_speed_rpm)?;
+    let knee = check.range(
+        "curve.knee_speed_rpm",
+        &c.knee_speed_rpm,
+        0.0,
+        true,
+        no_load * (1.0 - 1e-9),
+    )?;
+    let electrical = match &raw.electrical {
+        None => None,
+        Some(e) => Some(MotorElectrical {
+            supply_voltage: check.positive("electrical.supply_voltage_V", &e.supply_voltage_V)?,
+            winding_resistance: check.positive(
+                "electrical.winding_resistance_ohm",
+                &e.winding_resistance_ohm,
+            )?,
+            torque_constant: check.positive(
+                "electrical.torque_constant_mNm_per_A",
+                &e.torque_constant_mNm_per_A,
+            )? * 1e-3,
+            current_limit: check.positive("electrical.current_limit_A", &e.current_limit_A)?,
+        }),
+    };
+    Ok(Motor {
+        name: raw.name,
+        curve: MotorCurve {
+            plateau_torque: plateau * 1e-3,
+            knee_speed: knee * RPM,
+            no_load_speed: no_load * RPM,
+        },
+        electrical,
+        source: path.to_path_buf(),
+    })
+}
+
+/// Read a motor description file.
+pub fn load_motor(path: &Path) -> Result<Motor, FixtureError> {
+    parse_motor(path, &read(path)?)
+}
+
+/// `target` as named inside `file`: relative to the file's folder, with
+/// `..` folded away lexically so messages show a clean path.
+pub fn relative_to(file: &Path, target: &Path) -> PathBuf {
+    use std::path::Component;
+    let joined = file.parent().unwrap_or(Path::new("")).join(target);
+    let mut out = PathBuf::new();
+    for part in joined.components() {
+        match part {
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    out
+}
+
+/// Read a robot description file and the motor file it names (relative to
+/// the robot file), or `motor_override` instead when given.
+pub fn load_robot(path: &Path, motor_override: Option<&Path>) -> Result<Robot, FixtureError> {
+    let text = read(path)?;
+    let raw: RawRobot = parse(path, &text)?;
+    let motor_path = match motor_override {
+        Some(p) => p.to_path_buf(),
+        None => relative_to(path, Path::new(raw.motor.get_ref())),
+    };
+    let motor = load_motor(&motor_path)?;
+    let check = Checker { path, text: &text };
+    let (b, t, d) = (&raw.body, &raw.tail, &raw.drivetrain);
+    let [stop_min, stop_max] = *t.range_deg.get_ref();
+    if !(stop_min < 0.0 && stop_max > 0.0 && stop_max - stop_min < 360.0) {
+        return Err(check.invalid(
+            t.range_deg.span(),
+            format!(
+                "tail.range_deg = [{stop_min}, {stop_max}] is invalid: give [lower, upper] \
+                 stops in degrees from straight back, lower < 0 < upper, spanning under 360"
+            ),
+        ));
+    }
+    let params = RobotParams {
+        body_mass: check.positive("body.mass_g", &b.mass_g)? * 1e-3,
+        body_yaw_inertia: check.positive("body.yaw_inertia_g_cm2", &b.yaw_inertia_g_cm2)? * 1e-7,
+        body_half_length: check.positive("body.length_cm", &b.length_cm)? * 0.5e-2,
+        body_half_width: check.positive("body.width_cm", &b.width_cm)? * 0.5e-2,
+        tail: TailParams {
+            length: check.positive("tail.length_cm", &t.length_cm)? * 1e-2,
+            end_mass: check.positive("tail.end_mass_g", &t.end_mass_g)? * 1e-3,
+            spar_mass: check.range("tail.spar_mass_g", &t.spar_mass_g, 0.0, true, f64::MAX)? * 1e-3,
+            stop_min: stop_min * DEG,
+            stop_max: stop_max * DEG,
+            stop_restitution: check.range(
+                "tail.stop_restitution",
+                &t.stop_restitution,
+                0.0,
+                true,
+                1.0,
+            )?,
+        },
+        gear_ratio: check.positive("drivetrain.gear_ratio", &d.gear_ratio)?,
+        drivetrain_efficiency: check.range(
+            "drivetrain.efficiency",
+            &d.efficiency,
+            0.0,
+            false,
+            1.0,
+        )?,
+        motor: motor.curve,
+    };
+    // The per-key checks above cover the model's own; this is a backstop.
+    params.validate().map_err(|e| FixtureError::Invalid {
+        path: path.to_path_buf(),
+        at: LineColumn { line: 1, column: 1 },
+        message: e.to_string(),
+    })?;
+    Ok(Robot {
+        name: raw.name,
+        params,
+        motor,
+        source: path.to_path_buf(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MOTOR: &str = r#"
+name = "m"
+[curve]
+plateau_torque_mNm = 0.5
+knee_speed_rpm = 3000
+no_load_speed_rpm = 20000
+"#;
+
+    #[test]
+    fn paths_in_a_file_are_relative_to_it() {
+        let p = relative_to(
+            Path::new("fixtures/robots/r.toml"),
+            Path::new("../motors/m.toml"),
+        );
+        assert_eq!(p, Path::new("fixtures/motors/m.toml"));
+        let p = relative_to(Path::new("r.toml"), Path::new("../m.toml"));
+        assert_eq!(p, Path::new("../m.toml"));
+    }
+
+    #[test]
+    fn motor_values_convert_to_si() {
+        let m = parse_motor(Path::new("m.toml"), MOTOR).unwrap();
+        assert_eq!(m.curve.plateau_torque, 0.5e-3);
+        assert!((m.curve.no_load_speed - 20000.0 * RPM).abs() < 1e-9);
+        assert!(m.electrical.is_none());
+    }
+
+    #[test]
+    fn knee_above_no_load_is_located() {
+        let text = MOTOR.replace("knee_speed_rpm = 3000", "knee_speed_rpm = 30000");
+        let err = parse_motor(Path::new("m.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("m.toml:5:18: curve.knee_speed_rpm = 30000"),
+            "{err}"
+        );
+        assert!(err.contains("at most"), "{err}");
+    }
+
+    #[test]
+    fn unknown_key_names_the_key_and_line() {
+        let text = MOTOR.replace("[curve]", "[curve]\nstall_torque = 1");
+        let err = parse_motor(Path::new("m.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("m.toml:4:1: unknown field `stall_torque`"),
+            "{err}"
+        );
+        assert!(!err.contains('\n'));
+    }
+}

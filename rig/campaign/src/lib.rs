@@ -1,0 +1,9 @@
+//! `rig-campaign`: what a lab writes in TOML becomes validated domain types
+//! here, and (as the rig grows) campaigns are planned, executed through the
+//! device traits and stored. It sits between the command line above and the
+//! devices and model below.
+
+pub mod fixtures;
+pub mod location;
+
+pub use fixtures::{FixtureError, load_motor, load_robot};
