@@ -1,0 +1,61 @@
+//! `rig-cli`: the top of the flow. Parses the command line with clap, calls
+//! the library crates, prints tables or JSON, and turns errors into one-line
+//! messages and the exit codes of DESIGN.md (0 all passed, 1 a campaign ran
+//! but something fell outside its limits, 2 usage or runtime error).
+
+mod model_cmd;
+mod table;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Hardware-in-the-loop test rig and dynamometer harness for small tailed
+/// legged robots.
+#[derive(Debug, Parser)]
+#[command(name = "rig", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a study of the tail–body model (the paper's section III).
+    #[command(subcommand)]
+    Model(model_cmd::ModelCommand),
+}
+
+/// Run the command line and return the process exit code.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // clap prints help and version to stdout with success, and usage
+            // errors to stderr; usage errors exit 2 like every other error.
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    let result = match cli.command {
+        Command::Model(cmd) => model_cmd::run(cmd),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {}", one_line(&e));
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// An error and its causes on one line, outermost first.
+fn one_line(e: &anyhow::Error) -> String {
+    e.chain()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(": ")
+}
