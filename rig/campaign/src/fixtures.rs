@@ -268,6 +268,31 @@ pub fn load_motor(path: &Path) -> Result<Motor, FixtureError> {
     parse_motor(path, &read(path)?)
 }
 
+/// A telemetry layout by built-in name (`taylroach-v1`, `octoroach-v1`)
+/// or from a descriptor file.
+pub fn load_layout(name_or_path: &str) -> Result<rig_wire::Layout, FixtureError> {
+    if let Some(layout) = rig_wire::Layout::builtin(name_or_path) {
+        return Ok(layout);
+    }
+    let path = Path::new(name_or_path);
+    if !name_or_path.ends_with(".toml") && !path.exists() {
+        return Err(FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at: LineColumn { line: 1, column: 1 },
+            message: format!(
+                "no built-in telemetry layout of that name: give one of {} or a descriptor file (.toml)",
+                rig_wire::Layout::builtin_names().join(", ")
+            ),
+        });
+    }
+    let text = read(path)?;
+    rig_wire::Layout::from_toml(&text).map_err(|e| FixtureError::Invalid {
+        path: path.to_path_buf(),
+        at: LineColumn::of_span(&text, &e.span.clone().unwrap_or(0..0)),
+        message: e.message,
+    })
+}
+
 /// `target` as named inside `file`: relative to the file's folder, with
 /// `..` folded away lexically so messages show a clean path.
 pub fn relative_to(file: &Path, target: &Path) -> PathBuf {

@@ -3,6 +3,7 @@
 //! messages and the exit codes of DESIGN.md (0 all passed, 1 a campaign ran
 //! but something fell outside its limits, 2 usage or runtime error).
 
+mod emulate_cmd;
 mod model_cmd;
 mod table;
 
@@ -23,6 +24,9 @@ enum Command {
     /// Run a study of the tail–body model (the paper's section III).
     #[command(subcommand)]
     Model(model_cmd::ModelCommand),
+    /// Serve an emulated device that speaks the real one's bytes.
+    #[command(subcommand)]
+    Emulate(emulate_cmd::EmulateCommand),
 }
 
 /// Run the command line and return the process exit code.
@@ -42,6 +46,7 @@ pub fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Model(cmd) => model_cmd::run(cmd),
+        Command::Emulate(cmd) => emulate_cmd::run(cmd),
     };
     match result {
         Ok(code) => code,

@@ -516,6 +516,38 @@ pub struct TailSegment {
     pub params: [i16; 3],
 }
 
+impl TailSegment {
+    /// Hold `angle_deg` with the position loop for `ms`.
+    pub fn hold(angle_deg: f32, ms: u32) -> Self {
+        TailSegment {
+            angle_deg,
+            duration_ms: ms,
+            kind: TailKind::Constant,
+            params: [0; 3],
+        }
+    }
+
+    /// Turn the body by `reference_deg` under gyro control for `ms`.
+    pub fn gyro_turn(reference_deg: i16, ms: u32) -> Self {
+        TailSegment {
+            angle_deg: 0.0,
+            duration_ms: ms,
+            kind: TailKind::GyroControl,
+            params: [reference_deg, 0, 0],
+        }
+    }
+
+    /// Tail motor off for `ms`; 0 ms flushes the queue (the twin's stop).
+    pub fn idle(ms: u32) -> Self {
+        TailSegment {
+            angle_deg: 0.0,
+            duration_ms: ms,
+            kind: TailKind::Idle,
+            params: [0; 3],
+        }
+    }
+}
+
 /// 0x92 SET_TAIL_QUEUE: segments appended to the tail's queue.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetTailQueue(pub Vec<TailSegment>);

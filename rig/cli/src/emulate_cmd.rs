@@ -1,0 +1,162 @@
+//! `rig emulate robot --pty`: serve the firmware twin on a fresh
+//! pseudo-terminal until interrupted, so any XBee client (rig's own driver,
+//! a lab's Python scripts, a terminal) can talk to it as to the real radio.
+//! The PTY's path goes alone on the first line of standard output; what is
+//! being served goes to standard error.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use rig_campaign::fixtures::{load_layout, load_robot};
+use rig_emulator::{Environment, FaultConfig, RobotTwin, ServeOptions, TwinConfig, serve_robot};
+use rig_wire::ApiMode;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Emulated devices.
+#[derive(Debug, Subcommand)]
+pub enum EmulateCommand {
+    /// The imageproc firmware twin of the robot behind its XBee radio.
+    Robot(RobotArgs),
+}
+
+/// Options of `rig emulate robot`.
+#[derive(Debug, Args)]
+pub struct RobotArgs {
+    /// Serve on a new pseudo-terminal and print its path.
+    #[arg(long, required = true)]
+    pty: bool,
+    /// Robot description file (its physics).
+    #[arg(long, default_value = "fixtures/robots/taylroach.toml")]
+    robot: PathBuf,
+    /// Telemetry layout: a built-in name or a descriptor file.
+    #[arg(long, default_value = "taylroach-v1")]
+    layout: String,
+    /// The robot's 16-bit radio address (decimal or 0x hex).
+    #[arg(long, default_value = "0x2052", value_parser = parse_address)]
+    addr: u16,
+    /// XBee API mode: 1 (plain) or 2 (escaped).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    api_mode: u8,
+    /// Baud rate to pace output to, with --pace.
+    #[arg(long, default_value_t = 57600)]
+    baud: u32,
+    /// Pace output to --baud as the real serial line would.
+    #[arg(long)]
+    pace: bool,
+    /// Seed of every random draw (sensor noise, friction, faults).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Fraction of frames to lose, each way (0 to 1).
+    #[arg(long, default_value_t = 0.0)]
+    drop: f64,
+    /// Fraction of bytes to corrupt, each way (0 to 1).
+    #[arg(long, default_value_t = 0.0)]
+    corrupt: f64,
+    /// Delay every reply by this many milliseconds.
+    #[arg(long, default_value_t = 0)]
+    delay_ms: u64,
+    /// Reset the robot by itself this many milliseconds after start.
+    #[arg(long)]
+    reset_after_ms: Option<u64>,
+    /// Say nothing at all (a robot that is off or out of range).
+    #[arg(long)]
+    silent: bool,
+    /// Hold the robot off the ground (free fall experiments).
+    #[arg(long)]
+    airborne: bool,
+}
+
+fn parse_address(s: &str) -> Result<u16, String> {
+    let parsed = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(hex) => u16::from_str_radix(hex, 16),
+        None => s.parse(),
+    };
+    parsed.map_err(|_| format!("{s} is not a 16-bit address: give 0 to 65535, or 0x0000 to 0xFFFF"))
+}
+
+/// Run an emulator.
+pub fn run(cmd: EmulateCommand) -> Result<ExitCode> {
+    let EmulateCommand::Robot(args) = cmd;
+    let faults = FaultConfig {
+        drop_frames: args.drop,
+        corrupt_bytes: args.corrupt,
+        reply_delay: Duration::from_millis(args.delay_ms),
+        reset_after: args.reset_after_ms.map(Duration::from_millis),
+        silent: args.silent,
+    };
+    if let Err(e) = faults.validate() {
+        bail!(
+            "--{}",
+            e.replace("drop_frames", "drop")
+                .replace("corrupt_bytes", "corrupt")
+        );
+    }
+    if !rig_devices::transport::COMMON_BAUDS.contains(&args.baud) {
+        bail!(
+            "--baud {} is not a rate the radios use: give one of {:?}",
+            args.baud,
+            rig_devices::transport::COMMON_BAUDS
+        );
+    }
+    let robot = load_robot(&args.robot, None).context("loading the robot")?;
+    let layout = load_layout(&args.layout).context("loading the telemetry layout")?;
+    let mut config = TwinConfig::new(robot.params, layout);
+    config.address = args.addr;
+    config.seed = args.seed;
+    let mut twin = RobotTwin::new(config);
+    twin.set_environment(Environment {
+        airborne: args.airborne,
+    });
+    let options = ServeOptions {
+        api_mode: ApiMode::from_number(args.api_mode).expect("clap checked 1..=2"),
+        pace_baud: args.pace.then_some(args.baud),
+        faults,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let pty = rig_devices::transport::pty_pair().context("opening a pseudo-terminal")?;
+        println!("{}", pty.path);
+        std::io::stdout().flush().ok();
+        eprintln!(
+            "rig emulate robot: {} at address 0x{:04X} on {} (API mode {}, {} baud{}, seed {}); Ctrl-C stops",
+            robot.name,
+            args.addr,
+            pty.path,
+            args.api_mode,
+            args.baud,
+            if args.pace { ", paced" } else { ", unpaced" },
+            args.seed
+        );
+        let twin = Arc::new(Mutex::new(twin));
+        let _hold_open = pty.slave;
+        tokio::select! {
+            served = serve_robot(pty.master, twin, options) => served.context("serving the pseudo-terminal")?,
+            _ = shutdown_signal() => eprintln!("rig emulate robot: stopped"),
+        }
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            .expect("installing a SIGTERM handler");
+        tokio::select! {
+            _ = ctrl_c => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+}

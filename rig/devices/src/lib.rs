@@ -1,0 +1,14 @@
+//! `rig-devices`: one trait per device kind and one module per backend, each
+//! driver generic over any `AsyncRead + AsyncWrite` byte stream. It sits
+//! between `campaign` (which drives experiments through these traits) and
+//! `wire` (whose codecs the drivers speak). It knows no physics: the
+//! emulated robot is reached through the same driver over an in-process pipe
+//! or a pseudo-terminal.
+
+pub mod imageproc;
+pub mod robot;
+pub mod transport;
+
+pub use imageproc::{ImageprocRobot, RobotLink};
+pub use robot::{ReadbackProgress, Robot, RobotError};
+pub use transport::{ByteStream, TransportError};

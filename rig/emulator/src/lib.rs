@@ -1,0 +1,20 @@
+//! `rig-emulator`: devices that speak exactly the bytes the real ones do, so
+//! a dry run, a CI test and a lab's own scripts can all point at them. It
+//! stands on `model` (the physics) and `wire` (the codecs); `devices` never
+//! needs it, and `campaign` joins the two through a pipe or a PTY.
+//!
+//! - [`robot`]: the imageproc firmware twin of TAYLRoACH on the tail–body
+//!   model: queues, control loops, sensors, flash telemetry.
+//! - [`radio`]: the XBee module in front of it, with fault injection.
+//! - [`serve`]: the loop that runs both on a byte stream at 1 kHz, in real
+//!   or virtual (paused tokio) time, pacing output to the baud rate.
+
+pub mod faults;
+pub mod radio;
+pub mod robot;
+pub mod serve;
+
+pub use faults::FaultConfig;
+pub use radio::Radio;
+pub use robot::{Environment, GroundModel, RobotTwin, TwinConfig};
+pub use serve::{ServeOptions, serve_robot};

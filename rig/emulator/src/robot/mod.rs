@@ -1,0 +1,526 @@
+//! The imageproc firmware twin of TAYLRoACH: the firmware's behaviour from
+//! the reference (1 kHz control loop, 150 Hz telemetry to flash, move and
+//! tail queues, gyro and encoder as the firmware sees them) on the tail–body
+//! model. It is a pure state machine, a millisecond per [`RobotTwin::tick`]
+//! and a payload per [`RobotTwin::handle`]; `serve` gives it a byte stream
+//! and a clock.
+
+mod ground;
+mod legs;
+mod tail;
+
+pub use ground::{Flexure, GroundModel, STANDING_HZ};
+pub use legs::{Legs, STEERING_SHARE};
+pub use tail::{DEADBAND_DEG, EncoderLimits, TailController};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rig_model::dynamics::DEFAULT_STEP;
+use rig_model::params::GRAVITY;
+use rig_model::{Ground, Inputs, RobotParams, Simulator, State};
+use rig_wire::commands::{self, HostCommand, SetPidGains};
+use rig_wire::payload::Payload;
+use rig_wire::telemetry::Layout;
+use std::collections::VecDeque;
+
+/// Gyro counts per °/s (ITG-3200 class).
+pub const GYRO_COUNTS_PER_DEG_S: f64 = 14.375;
+/// Encoder counts per turn (14-bit AS5048B).
+pub const ENCODER_COUNTS: f64 = 16384.0;
+/// Flash sector size, bytes; erase takes [`TwinConfig::erase_s_per_sector`]
+/// for each.
+pub const SECTOR_BYTES: usize = 65536;
+
+/// Everything that makes one twin.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinConfig {
+    /// The robot's physics.
+    pub params: RobotParams,
+    /// Its radio address.
+    pub address: u16,
+    /// What WHO_AM_I answers.
+    pub version: String,
+    /// Its telemetry layout.
+    pub layout: Layout,
+    /// Seed of every random draw (noise, friction, faults).
+    pub seed: u64,
+    /// Leg set point counts per Hz.
+    pub thrust_counts_per_hz: f64,
+    /// The ground.
+    pub ground: GroundModel,
+    /// Gyro noise, °/s (standard deviation per sample).
+    pub gyro_noise_deg_s: f64,
+    /// Spread of the gyro's power-up bias, °/s.
+    pub gyro_bias_deg_s: f64,
+    /// Tail motor lag (first-order time constant), s.
+    pub motor_lag_s: f64,
+    /// Tail efforts below this fraction do not move the worm gear.
+    pub tail_deadzone: f64,
+    /// Leg motors' time constant to a new frequency, s.
+    pub leg_lag_s: f64,
+    /// Distance run per leg cycle, m.
+    pub stride_m: f64,
+    /// Seconds to erase one flash sector.
+    pub erase_s_per_sector: f64,
+    /// Samples the flash holds.
+    pub flash_samples: u32,
+    /// Where gyro control cuts the tail.
+    pub encoder_limits: EncoderLimits,
+    /// Model integration step, s (must divide 1 ms).
+    pub step: f64,
+}
+
+impl TwinConfig {
+    /// A twin of `params` with the firmware's defaults and `layout`.
+    pub fn new(params: RobotParams, layout: Layout) -> Self {
+        TwinConfig {
+            params,
+            address: 0x2052,
+            version: "imageproc twin (rig-emulator) TAYLRoACH".into(),
+            layout,
+            seed: 1,
+            thrust_counts_per_hz: 100.0,
+            ground: GroundModel::default(),
+            gyro_noise_deg_s: 0.3,
+            gyro_bias_deg_s: 2.0,
+            motor_lag_s: 0.004,
+            tail_deadzone: 0.05,
+            leg_lag_s: 0.08,
+            stride_m: 0.032,
+            erase_s_per_sector: 0.05,
+            flash_samples: 100_000,
+            encoder_limits: EncoderLimits::default(),
+            step: DEFAULT_STEP,
+        }
+    }
+}
+
+/// What the operator does to the robot that no radio command does.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Environment {
+    /// Held off the ground: no friction at all.
+    pub airborne: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Recording {
+    remaining: u32,
+    phase: u32,
+}
+
+/// The firmware twin.
+pub struct RobotTwin {
+    config: TwinConfig,
+    sim: Simulator,
+    rng: ChaCha8Rng,
+    clock_ms: u64,
+    legs: Legs,
+    tail: TailController,
+    applied_effort: f64,
+    commanded_effort: f64,
+    trial_factor: f64,
+    was_busy: bool,
+    standing: bool,
+    flexure: Flexure,
+    gyro_bias: f64,
+    gyro_offset: f64,
+    gyro_counts: i16,
+    yaw_estimate_deg: f64,
+    encoder_deg: f64,
+    position: [f64; 2],
+    leg_cycles: f64,
+    recording: Option<Recording>,
+    flash: Vec<Vec<u8>>,
+    readback: Option<(usize, usize)>,
+    erase_done: Option<(u64, u32)>,
+    replies: VecDeque<Payload>,
+    pid_gains: SetPidGains,
+    environment: Environment,
+    stops_received: u32,
+}
+
+impl RobotTwin {
+    /// A twin, powered up at rest with its tail straight back.
+    pub fn new(config: TwinConfig) -> Self {
+        let params = config.params;
+        let mut twin = RobotTwin {
+            sim: Simulator::new(params, State::at_rest(&params, 0.0, 0.0), config.step),
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            clock_ms: 0,
+            legs: Legs::default(),
+            tail: TailController::new(config.encoder_limits),
+            applied_effort: 0.0,
+            commanded_effort: 0.0,
+            trial_factor: 1.0,
+            was_busy: false,
+            standing: true,
+            flexure: Flexure::default(),
+            gyro_bias: 0.0,
+            gyro_offset: 0.0,
+            gyro_counts: 0,
+            yaw_estimate_deg: 0.0,
+            encoder_deg: 0.0,
+            position: [0.0; 2],
+            leg_cycles: 0.0,
+            recording: None,
+            flash: Vec::new(),
+            readback: None,
+            erase_done: None,
+            replies: VecDeque::new(),
+            pid_gains: SetPidGains::default(),
+            environment: Environment::default(),
+            stops_received: 0,
+            config,
+        };
+        twin.boot();
+        twin
+    }
+
+    /// Power-up: queues empty, motors off, gyro calibrated against a fresh
+    /// bias, yaw estimate zeroed. The flash keeps its samples.
+    fn boot(&mut self) {
+        self.legs.clear();
+        self.tail.clear();
+        self.applied_effort = 0.0;
+        self.commanded_effort = 0.0;
+        self.recording = None;
+        self.readback = None;
+        self.erase_done = None;
+        let bias = Normal::new(0.0, self.config.gyro_bias_deg_s.max(0.0)).expect("finite");
+        self.gyro_bias = bias.sample(&mut self.rng) * GYRO_COUNTS_PER_DEG_S;
+        // The firmware averages the gyro at rest: its offset is the bias to
+        // within the noise of that average.
+        let residual = Normal::new(0.0, 0.02).expect("finite");
+        self.gyro_offset = self.gyro_bias + residual.sample(&mut self.rng) * GYRO_COUNTS_PER_DEG_S;
+        self.yaw_estimate_deg = 0.0;
+    }
+
+    /// A reset by itself (brownout, watchdog): no reply, state lost.
+    pub fn power_cycle(&mut self) {
+        self.boot();
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TwinConfig {
+        &self.config
+    }
+
+    /// Robot time since power-up, ms.
+    pub fn clock_ms(&self) -> u64 {
+        self.clock_ms
+    }
+
+    /// The physical state of body and tail.
+    pub fn physics(&self) -> &State {
+        self.sim.state()
+    }
+
+    /// The body's planar position, m.
+    pub fn position(&self) -> [f64; 2] {
+        self.position
+    }
+
+    /// Leg frequency the motors are at, Hz.
+    pub fn leg_frequency(&self) -> f64 {
+        self.legs.frequency
+    }
+
+    /// The firmware's yaw estimate, degrees.
+    pub fn yaw_estimate_deg(&self) -> f64 {
+        self.yaw_estimate_deg
+    }
+
+    /// The tail encoder's reading, degrees.
+    pub fn encoder_deg(&self) -> f64 {
+        self.encoder_deg
+    }
+
+    /// Tail effort reaching the motor (after the lag), −1..1.
+    pub fn tail_effort(&self) -> f64 {
+        self.applied_effort
+    }
+
+    /// Whether every motor is commanded off: no leg set point, nothing
+    /// queued, no tail effort commanded.
+    pub fn motors_off(&self) -> bool {
+        self.legs.setpoint() == 0.0
+            && !self.legs.busy()
+            && !self.tail.busy()
+            && self.commanded_effort == 0.0
+    }
+
+    /// How many zero-thrust commands (the host's stop) have arrived.
+    pub fn stops_received(&self) -> u32 {
+        self.stops_received
+    }
+
+    /// Samples in flash.
+    pub fn flash_len(&self) -> usize {
+        self.flash.len()
+    }
+
+    /// Put the robot somewhere (held in the air, on the ground).
+    pub fn set_environment(&mut self, environment: Environment) {
+        self.environment = environment;
+    }
+
+    /// The leg gains last set.
+    pub fn pid_gains(&self) -> SetPidGains {
+        self.pid_gains
+    }
+
+    /// Replies waiting for the radio.
+    pub fn take_replies(&mut self) -> Vec<Payload> {
+        self.replies.drain(..).collect()
+    }
+
+    /// The next read-back packet, if a read-back is running.
+    pub fn next_readback_packet(&mut self) -> Option<Payload> {
+        let (next, end) = self.readback?;
+        if next >= end {
+            self.readback = None;
+            return None;
+        }
+        self.readback = Some((next + 1, end));
+        Some(Payload::new(
+            commands::TELEMETRY_PACKET,
+            self.flash[next].clone(),
+        ))
+    }
+
+    /// Handle one payload from the host.
+    pub fn handle(&mut self, payload: &Payload) {
+        let Ok(command) = HostCommand::decode(payload) else {
+            // The firmware ignores what it does not understand.
+            return;
+        };
+        let echo = |me: &mut Self| me.replies.push_back(payload.clone());
+        match command {
+            HostCommand::Echo(_) | HostCommand::SetCtrldTurnRate(_) => echo(self),
+            HostCommand::SetThrustClosedLoop(c) => {
+                if c.left == 0 && c.right == 0 {
+                    self.stops_received += 1;
+                }
+                self.legs.thrust(&c, self.config.thrust_counts_per_hz);
+                if c.telemetry_samples > 0 {
+                    self.start_recording(u32::from(c.telemetry_samples));
+                }
+            }
+            HostCommand::SetPidGains(g) => {
+                self.pid_gains = g;
+                echo(self);
+            }
+            HostCommand::SetMoveQueue(q) => self.legs.push(&q.0),
+            HostCommand::SetSteeringGains(g) => {
+                self.legs.set_steering_gains(g.gains);
+                echo(self);
+            }
+            HostCommand::SoftwareReset(_) => {
+                self.replies
+                    .push_back(Payload::new(payload.command, b"RESET".to_vec()));
+                self.boot();
+            }
+            HostCommand::StartTelemetry(n) => self.start_recording(n.0),
+            HostCommand::EraseSectors(n) => {
+                let bytes = n.0 as usize * self.config.layout.size();
+                let sectors = bytes.div_ceil(SECTOR_BYTES).max(1);
+                let ms = (sectors as f64 * self.config.erase_s_per_sector * 1e3).ceil() as u64;
+                self.erase_done = Some((self.clock_ms + ms, n.0));
+            }
+            HostCommand::FlashReadback(n) => {
+                self.readback = Some((0, (n.0 as usize).min(self.flash.len())));
+            }
+            HostCommand::WhoAmI(_) => {
+                let mut text = self.config.version.clone().into_bytes();
+                text.truncate(rig_wire::payload::MAX_DATA);
+                self.replies.push_back(Payload::new(payload.command, text));
+            }
+            HostCommand::SetTailQueue(q) => self.tail.push(&q.0),
+            HostCommand::SetTailGains(g) => {
+                self.tail.set_gains(g.0);
+                echo(self);
+            }
+        }
+    }
+
+    fn start_recording(&mut self, samples: u32) {
+        self.flash.clear();
+        self.recording = Some(Recording {
+            remaining: samples.min(self.config.flash_samples),
+            phase: 1000,
+        });
+    }
+
+    /// One millisecond of firmware time.
+    pub fn tick(&mut self) {
+        self.clock_ms += 1;
+        if let Some((at, samples)) = self.erase_done
+            && self.clock_ms >= at
+        {
+            self.erase_done = None;
+            self.flash.clear();
+            let data = samples.to_le_bytes().to_vec();
+            self.replies.push_back(Payload::new(
+                <commands::EraseSectors as commands::Command>::ID,
+                data,
+            ));
+        }
+        let busy = self.legs.busy() || self.tail.busy();
+        if busy && !self.was_busy {
+            // A new trial: the floor under the feet is never quite the same.
+            self.trial_factor = self.config.ground.draw_trial(&mut self.rng);
+        }
+        self.was_busy = busy;
+
+        let p = self.config.params;
+        let mu = self.config.ground.mu(self.legs.frequency) * self.trial_factor;
+        let weight = p.total_mass() * GRAVITY;
+        let leg_limit = mu * weight * p.body_half_width * STEERING_SHARE;
+        let rate_estimate =
+            (f64::from(self.gyro_counts) - self.gyro_offset) / GYRO_COUNTS_PER_DEG_S;
+        let steering = self.legs.tick(
+            self.config.thrust_counts_per_hz,
+            self.config.leg_lag_s,
+            self.yaw_estimate_deg,
+            rate_estimate,
+            leg_limit,
+        );
+        self.commanded_effort = self.tail.tick(self.encoder_deg, self.yaw_estimate_deg);
+        let lag = (1e-3 / self.config.motor_lag_s.max(1e-6)).min(1.0);
+        self.applied_effort += (self.commanded_effort - self.applied_effort) * lag;
+        if self.commanded_effort == 0.0 && self.applied_effort.abs() < 1e-3 {
+            self.applied_effort = 0.0;
+        }
+        let effort = if self.applied_effort.abs() < self.config.tail_deadzone {
+            0.0
+        } else {
+            self.applied_effort
+        };
+
+        let airborne = self.environment.airborne;
+        let standing = self.legs.frequency < STANDING_HZ;
+        if standing && !self.standing {
+            self.flexure.anchor = self.sim.state().theta;
+        }
+        self.standing = standing;
+        let gait = if standing || airborne {
+            0.0
+        } else {
+            self.config.ground.draw_gait_moment(&mut self.rng)
+        };
+        self.step_physics(effort, steering + gait, mu, airborne, standing);
+        self.read_sensors();
+        self.record();
+    }
+
+    fn step_physics(&mut self, effort: f64, moment: f64, mu: f64, airborne: bool, standing: bool) {
+        let s = *self.sim.state();
+        let at_rest = s.theta_dot == 0.0
+            && s.phi_dot == 0.0
+            && (!standing || airborne || (s.theta - self.flexure.anchor).abs() < 1e-12);
+        if effort == 0.0 && moment == 0.0 && at_rest && self.legs.frequency < 1e-9 {
+            return;
+        }
+        let p = self.config.params;
+        let friction_limit = mu * p.total_mass() * GRAVITY * p.friction_radius();
+        let substeps = (1e-3 / self.config.step).round() as u32;
+        let ground = if airborne || standing {
+            Ground::FREE_FALL
+        } else {
+            Ground::coulomb(mu)
+        };
+        for _ in 0..substeps {
+            let s = *self.sim.state();
+            let mut body_moment = moment;
+            if standing && !airborne {
+                body_moment +=
+                    self.flexure
+                        .moment(&self.config.ground, s.theta, s.theta_dot, friction_limit);
+            }
+            self.sim.step(
+                &Inputs {
+                    tail_effort: effort,
+                    body_moment,
+                },
+                &ground,
+            );
+        }
+        let s = self.sim.state();
+        let speed = if airborne {
+            0.0
+        } else {
+            self.config.stride_m * self.legs.frequency
+        };
+        self.position[0] += speed * s.theta.cos() * 1e-3;
+        self.position[1] += speed * s.theta.sin() * 1e-3;
+        self.leg_cycles += self.legs.frequency * 1e-3;
+    }
+
+    /// The gyro and encoder as the firmware reads them, and its forward-Euler
+    /// yaw integral.
+    fn read_sensors(&mut self) {
+        let s = *self.sim.state();
+        let noise = Normal::new(0.0, self.config.gyro_noise_deg_s.max(0.0)).expect("finite");
+        let rate_deg_s = s.theta_dot.to_degrees() + noise.sample(&mut self.rng);
+        let counts = rate_deg_s * GYRO_COUNTS_PER_DEG_S + self.gyro_bias;
+        self.gyro_counts = counts.round().clamp(-32768.0, 32767.0) as i16;
+        self.yaw_estimate_deg +=
+            (f64::from(self.gyro_counts) - self.gyro_offset) / GYRO_COUNTS_PER_DEG_S * 1e-3;
+        // Encoder: the tail relative to the body, φ − θ, on 14 bits.
+        let counts = ((s.phi - s.theta).to_degrees() / 360.0 * ENCODER_COUNTS).round();
+        self.encoder_deg = counts * 360.0 / ENCODER_COUNTS;
+    }
+
+    /// Save a sample at 150 Hz while recording.
+    fn record(&mut self) {
+        let Some(mut rec) = self.recording else {
+            return;
+        };
+        rec.phase += 150;
+        if rec.phase >= 1000 {
+            rec.phase -= 1000;
+            let sample = self.sample(self.flash.len() as u32);
+            self.flash.push(sample);
+            rec.remaining -= 1;
+        }
+        self.recording = (rec.remaining > 0).then_some(rec);
+    }
+
+    fn sample(&self, index: u32) -> Vec<u8> {
+        let layout = &self.config.layout;
+        let per_hz = self.config.thrust_counts_per_hz;
+        let f = self.legs.frequency;
+        let gyro_z = f64::from(self.gyro_counts) / GYRO_COUNTS_PER_DEG_S;
+        let mut values = vec![0.0; layout.fields.len()];
+        let mut set = |name: &str, v: f64| {
+            if let Some(i) = layout.position(name) {
+                values[i] = v;
+            }
+        };
+        set("sampleIndex", f64::from(index));
+        set("timestamp", self.clock_ms as f64 * 1e-3);
+        set("inputL", self.legs.setpoint() * per_hz);
+        set("inputR", self.legs.setpoint() * per_hz);
+        set("dcL", (f / 20.0 * 4000.0).min(4000.0));
+        set("dcR", (f / 20.0 * 4000.0).min(4000.0));
+        set("gyroZ", gyro_z);
+        set("gyroAvg", self.gyro_offset / GYRO_COUNTS_PER_DEG_S);
+        set("accelZ", if self.environment.airborne { 0.0 } else { 1.0 });
+        set("bemfL", f * 50.0);
+        set("bemfR", f * 50.0);
+        set("steerIn", self.legs.steering_error);
+        set("steerOut", self.legs.steering_moment * 1e5);
+        set("Vbatt", 3.7);
+        set("motorCountL", self.leg_cycles.floor());
+        set("motorCountR", self.leg_cycles.floor());
+        set("yawAngle", self.yaw_estimate_deg);
+        set("tailAngle", self.encoder_deg);
+        set("tailCmd", self.commanded_effort * 100.0);
+        layout.encode(&values)
+    }
+}
+
+#[cfg(test)]
+#[path = "twin_tests.rs"]
+mod tests;

@@ -1,0 +1,199 @@
+//! Tests of the firmware twin as a state machine: replies, telemetry timing,
+//! erase, reset, the tail controllers on the physics, and determinism.
+
+use super::*;
+use rig_wire::commands::{
+    Command, EraseSectors, FlashReadback, PidGains, SetTailGains, SetTailQueue, SoftwareReset,
+    StartTelemetry, TailKind, TailSegment, WhoAmI,
+};
+use std::path::Path;
+
+fn config() -> TwinConfig {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
+    let robot = rig_campaign::load_robot(&root, None).expect("fixture loads");
+    TwinConfig::new(robot.params, Layout::builtin("taylroach-v1").unwrap())
+}
+
+fn run_ms(twin: &mut RobotTwin, ms: u32) {
+    for _ in 0..ms {
+        twin.tick();
+    }
+}
+
+fn tail_segment(kind: TailKind, angle: f32, ms: u32, params: [i16; 3]) -> TailSegment {
+    TailSegment {
+        angle_deg: angle,
+        duration_ms: ms,
+        kind,
+        params,
+    }
+}
+
+#[test]
+fn who_am_i_and_gains_are_answered() {
+    let mut twin = RobotTwin::new(config());
+    twin.handle(&WhoAmI.payload());
+    let gains = SetTailGains(PidGains {
+        kp: 300,
+        ki: 10,
+        kd: 5,
+        kaw: 0,
+        kff: 0,
+    });
+    twin.handle(&gains.payload());
+    let replies = twin.take_replies();
+    assert_eq!(replies[0].command, WhoAmI::ID);
+    assert!(String::from_utf8_lossy(&replies[0].data).contains("TAYLRoACH"));
+    assert_eq!(replies[1], gains.payload());
+}
+
+#[test]
+fn telemetry_is_saved_at_150_hz_and_read_back_in_order() {
+    let mut twin = RobotTwin::new(config());
+    twin.handle(&StartTelemetry(150).payload());
+    run_ms(&mut twin, 999);
+    assert_eq!(twin.flash_len(), 150, "150 samples in a second");
+    run_ms(&mut twin, 100);
+    assert_eq!(twin.flash_len(), 150, "then it stops");
+    twin.handle(&FlashReadback(150).payload());
+    let layout = Layout::builtin("taylroach-v1").unwrap();
+    let packets: Vec<_> = std::iter::from_fn(|| twin.next_readback_packet()).collect();
+    assert_eq!(packets.len(), 150);
+    let times: Vec<f64> = packets
+        .iter()
+        .map(|p| {
+            layout
+                .decode(&p.data)
+                .unwrap()
+                .get(&layout, "timestamp")
+                .unwrap()
+        })
+        .collect();
+    for (i, p) in packets.iter().enumerate() {
+        assert_eq!(layout.index_of(&layout.decode(&p.data).unwrap()), i as u32);
+    }
+    let spacing = (times[149] - times[0]) / 149.0;
+    assert!((spacing - 1.0 / 150.0).abs() < 1e-4, "{spacing}");
+}
+
+#[test]
+fn erase_is_echoed_only_when_done() {
+    let mut twin = RobotTwin::new(config());
+    twin.handle(&EraseSectors(2000).payload());
+    // 2000 x 56 bytes = 2 sectors of 64 KiB at 50 ms each.
+    run_ms(&mut twin, 99);
+    assert!(twin.take_replies().is_empty());
+    run_ms(&mut twin, 1);
+    assert_eq!(twin.take_replies(), vec![EraseSectors(2000).payload()]);
+}
+
+#[test]
+fn software_reset_answers_and_clears_the_queues() {
+    let mut twin = RobotTwin::new(config());
+    twin.handle(
+        &SetTailQueue(vec![tail_segment(TailKind::Constant, 90.0, 5000, [0; 3])]).payload(),
+    );
+    run_ms(&mut twin, 2);
+    assert!(!twin.motors_off());
+    twin.handle(&SoftwareReset.payload());
+    assert_eq!(twin.take_replies()[0].data, b"RESET");
+    assert!(twin.motors_off());
+}
+
+/// Running at 10 Hz (or held in the air), the tail parked at the right end
+/// of its range, then a 60° turn under gyro control queued.
+fn flick_and_turn(seed: u64, airborne: bool) -> RobotTwin {
+    turn(seed, airborne, 60)
+}
+
+fn turn(seed: u64, airborne: bool, degrees: i16) -> RobotTwin {
+    let mut c = config();
+    c.seed = seed;
+    let mut twin = RobotTwin::new(c);
+    twin.set_environment(Environment { airborne });
+    if !airborne {
+        twin.handle(
+            &rig_wire::commands::SetThrustClosedLoop {
+                left: 1000,
+                left_ms: 3000,
+                right: 1000,
+                right_ms: 3000,
+                telemetry_samples: 0,
+            }
+            .payload(),
+        );
+    }
+    twin.handle(
+        &SetTailGains(PidGains {
+            kp: 200,
+            ki: 0,
+            kd: 8,
+            kaw: 0,
+            kff: 0,
+        })
+        .payload(),
+    );
+    twin.handle(
+        &SetTailQueue(vec![
+            tail_segment(TailKind::Constant, 125.0, 1500, [0; 3]),
+            tail_segment(TailKind::GyroControl, 0.0, 330, [degrees, 0, 0]),
+        ])
+        .payload(),
+    );
+    run_ms(&mut twin, 1500);
+    twin
+}
+
+#[test]
+fn tail_position_loop_reaches_its_target() {
+    let twin = flick_and_turn(3, true);
+    assert!(
+        (twin.encoder_deg() - 125.0).abs() < 5.0,
+        "encoder at {}",
+        twin.encoder_deg()
+    );
+}
+
+#[test]
+fn gyro_control_turns_the_running_body_to_the_reference() {
+    let mut twin = turn(3, false, 30);
+    assert!((twin.leg_frequency() - 10.0).abs() < 0.1);
+    let start = twin.yaw_estimate_deg();
+    run_ms(&mut twin, 330);
+    let turned = twin.yaw_estimate_deg() - start;
+    assert!((turned - 30.0).abs() < 8.0, "turned {turned}°");
+    assert_eq!(twin.physics().stop_impacts, 0);
+    // The firmware's forward-Euler yaw tracks the true yaw closely.
+    let true_turn = twin.physics().theta.to_degrees() - start;
+    assert!(
+        (true_turn - turned).abs() < 2.0,
+        "true {true_turn} vs estimated {turned}"
+    );
+}
+
+#[test]
+fn a_turn_too_big_for_the_tail_ends_on_the_stop() {
+    // 90° needs more tail travel than the encoder limits leave on 10 Hz
+    // ground: the tail is cut, coasts into the housing, and the impact turns
+    // the body back (the paper's black cross in Fig. 13).
+    let mut twin = turn(3, false, 90);
+    let start = twin.yaw_estimate_deg();
+    run_ms(&mut twin, 330);
+    assert!(twin.physics().stop_impacts >= 1);
+    assert!(twin.yaw_estimate_deg() - start < 80.0);
+}
+
+#[test]
+fn same_seed_same_bytes() {
+    let run = |seed| {
+        let mut twin = flick_and_turn(seed, false);
+        twin.handle(&StartTelemetry(60).payload());
+        run_ms(&mut twin, 400);
+        twin.handle(&FlashReadback(60).payload());
+        std::iter::from_fn(|| twin.next_readback_packet())
+            .flat_map(|p| p.data)
+            .collect::<Vec<u8>>()
+    };
+    assert_eq!(run(9), run(9));
+    assert_ne!(run(9), run(10), "the seed matters");
+}

@@ -1,0 +1,138 @@
+//! Runs the firmware twin behind its radio on a byte stream: the control
+//! loop ticks every millisecond of tokio time (so a paused runtime runs
+//! hours of robot time in seconds, and a real one runs in real time), bytes
+//! from the host go through the radio to the twin, and the twin's replies go
+//! back, paced to the baud rate when asked.
+
+use crate::faults::FaultConfig;
+use crate::radio::Radio;
+use crate::robot::RobotTwin;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rig_wire::xbee::ApiMode;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::sync::mpsc;
+use tokio::time::MissedTickBehavior;
+
+/// How to serve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServeOptions {
+    /// The radios' API mode.
+    pub api_mode: ApiMode,
+    /// Pace output to this baud rate (10 bits a byte); `None` sends at once.
+    pub pace_baud: Option<u32>,
+    /// What to break.
+    pub faults: FaultConfig,
+}
+
+impl Default for ServeOptions {
+    fn default() -> Self {
+        ServeOptions {
+            api_mode: ApiMode::Unescaped,
+            pace_baud: None,
+            faults: FaultConfig::default(),
+        }
+    }
+}
+
+/// Bytes of read-back frames the twin keeps queued at its radio: the
+/// firmware sends the next sample once the radio has taken the last.
+const READBACK_BACKLOG: usize = 160;
+
+/// A shared twin: `serve_robot` runs it; its owner may look at it (and move
+/// the robot about) at any time.
+pub type SharedTwin = Arc<Mutex<RobotTwin>>;
+
+/// Serve `twin` on `stream` until the host side closes it.
+pub async fn serve_robot<S>(
+    stream: S,
+    twin: SharedTwin,
+    options: ServeOptions,
+) -> std::io::Result<()>
+where
+    S: AsyncRead + AsyncWrite + Send + 'static,
+{
+    let (address, seed) = {
+        let t = twin.lock().expect("twin lock");
+        (t.config().address, t.config().seed)
+    };
+    let rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5241_4449_4F00);
+    let mut radio = Radio::new(options.api_mode, address, options.faults, rng);
+    let (mut reader, mut writer) = tokio::io::split(stream);
+    let (line, mut line_out) = mpsc::channel::<Vec<u8>>(256);
+    let write_task = tokio::spawn(async move {
+        while let Some(bytes) = line_out.recv().await {
+            if writer.write_all(&bytes).await.is_err() || writer.flush().await.is_err() {
+                break;
+            }
+        }
+    });
+    let bytes_per_ms = options.pace_baud.map(|b| f64::from(b) / 10.0 / 1000.0);
+    let mut credit = 0.0_f64;
+    let mut reset_done = false;
+    let mut ticker = tokio::time::interval(Duration::from_millis(1));
+    ticker.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    let mut buf = vec![0u8; 4096];
+    let result = loop {
+        tokio::select! {
+            read = reader.read(&mut buf) => match read {
+                Ok(0) => break Ok(()),
+                Ok(n) => {
+                    let mut t = twin.lock().expect("twin lock");
+                    let now = t.clock_ms();
+                    for payload in radio.from_host(&buf[..n], now) {
+                        t.handle(&payload);
+                    }
+                    for reply in t.take_replies() {
+                        radio.to_host(&reply, now);
+                    }
+                }
+                Err(e) => break Err(e),
+            },
+            _ = ticker.tick() => {
+                let mut t = twin.lock().expect("twin lock");
+                t.tick();
+                let now = t.clock_ms();
+                if let Some(at) = options.faults.reset_after
+                    && !reset_done
+                    && now >= at.as_millis() as u64
+                {
+                    reset_done = true;
+                    t.power_cycle();
+                }
+                for reply in t.take_replies() {
+                    radio.to_host(&reply, now);
+                }
+                while radio.backlog() < READBACK_BACKLOG {
+                    let Some(packet) = t.next_readback_packet() else { break };
+                    radio.to_host(&packet, now);
+                }
+                if let Some(rate) = bytes_per_ms {
+                    credit += rate;
+                }
+            }
+        }
+        let now = twin.lock().expect("twin lock").clock_ms();
+        let budget = match bytes_per_ms {
+            None => usize::MAX,
+            Some(_) => credit.floor() as usize,
+        };
+        let bytes = radio.take_for_line(budget, now);
+        if let Some(rate) = bytes_per_ms {
+            credit -= bytes.len() as f64;
+            if radio.backlog() == 0 {
+                // An idle line saves up no more than a tick's worth.
+                credit = credit.min(rate);
+            }
+        }
+        // A host that stops reading overflows the line, as a UART would.
+        if !bytes.is_empty() && line.try_send(bytes).is_err() && line.is_closed() {
+            break Ok(());
+        }
+    };
+    drop(line);
+    let _ = write_task.await;
+    result
+}
