@@ -7,7 +7,7 @@
 //! would be valid.
 
 use crate::location::LineColumn;
-use rig_model::{MotorCurve, RobotParams, TailParams};
+use rig_model::{DcMotor, MotorCurve, RobotParams, TailParams};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -77,23 +77,11 @@ pub struct Motor {
     pub name: String,
     /// Its torque–speed curve at the shaft, SI.
     pub curve: MotorCurve,
-    /// Its electrical constants, when the file gives them.
-    pub electrical: Option<MotorElectrical>,
+    /// Its electrical constants and losses, when the file gives them (the
+    /// dynamometer twin needs them).
+    pub electrical: Option<DcMotor>,
     /// The file it came from.
     pub source: PathBuf,
-}
-
-/// A motor's electrical constants, SI.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MotorElectrical {
-    /// Supply voltage, V.
-    pub supply_voltage: f64,
-    /// Winding resistance, Ω.
-    pub winding_resistance: f64,
-    /// Torque constant, N·m/A (equal to the back-EMF constant in V·s/rad).
-    pub torque_constant: f64,
-    /// The driver's current limit, A.
-    pub current_limit: f64,
 }
 
 #[derive(Deserialize)]
@@ -138,6 +126,25 @@ struct RawMotor {
     name: String,
     curve: RawCurve,
     electrical: Option<RawElectrical>,
+    #[allow(dead_code)]
+    fit: Option<RawFit>,
+}
+
+/// Provenance of a motor file written by a dynamometer fit.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case, dead_code)]
+struct RawFit {
+    source: Option<String>,
+    device: Option<String>,
+    fitted_utc: Option<String>,
+    readings: Option<u64>,
+    points: Option<u64>,
+    residual_rms_mNm: Option<f64>,
+    plateau_torque_ci95_mNm: Option<f64>,
+    knee_speed_ci95_rpm: Option<f64>,
+    no_load_speed_ci95_rpm: Option<f64>,
+    ramp_rate_rpm_s: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -157,16 +164,21 @@ struct RawElectrical {
     winding_resistance_ohm: Spanned<f64>,
     torque_constant_mNm_per_A: Spanned<f64>,
     current_limit_A: Spanned<f64>,
+    coulomb_friction_mNm: Option<Spanned<f64>>,
+    viscous_friction_mNm_per_krpm: Option<Spanned<f64>>,
 }
 
 /// Checks values against their ranges, remembering the file for errors.
-struct Checker<'a> {
-    path: &'a Path,
-    text: &'a str,
+pub struct Checker<'a> {
+    /// The file.
+    pub path: &'a Path,
+    /// Its text.
+    pub text: &'a str,
 }
 
 impl Checker<'_> {
-    fn invalid(&self, span: std::ops::Range<usize>, message: String) -> FixtureError {
+    /// An error at `span` of the file.
+    pub fn invalid(&self, span: std::ops::Range<usize>, message: String) -> FixtureError {
         FixtureError::Invalid {
             path: self.path.to_path_buf(),
             at: LineColumn::of_span(self.text, &span),
@@ -176,7 +188,7 @@ impl Checker<'_> {
 
     /// `value` must be finite and above `min` (or at least `min` when
     /// `inclusive`), and at most `max`.
-    fn range(
+    pub fn range(
         &self,
         key: &str,
         value: &Spanned<f64>,
@@ -201,23 +213,29 @@ impl Checker<'_> {
         }
     }
 
-    fn positive(&self, key: &str, value: &Spanned<f64>) -> Result<f64, FixtureError> {
+    /// `value` must be a finite number above zero.
+    pub fn positive(&self, key: &str, value: &Spanned<f64>) -> Result<f64, FixtureError> {
         self.range(key, value, 0.0, false, f64::MAX)
     }
 }
 
-fn read(path: &Path) -> Result<String, FixtureError> {
+/// Read a text file, or an error naming it.
+pub fn read(path: &Path) -> Result<String, FixtureError> {
     std::fs::read_to_string(path).map_err(|error| FixtureError::Read {
         path: path.to_path_buf(),
         error,
     })
 }
 
-fn parse<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Result<T, FixtureError> {
-    toml::from_str(text).map_err(|e| FixtureError::Invalid {
-        path: path.to_path_buf(),
-        at: LineColumn::of_span(text, &e.span().unwrap_or(0..0)),
-        message: e.message().trim().replace('\n', " "),
+/// Deserialize `text` (from `path`) into a raw schema, or a located error.
+pub fn parse<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Result<T, FixtureError> {
+    toml::from_str(text).map_err(|e| {
+        let (at, message) = crate::location::describe_toml_error(text, &e);
+        FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at,
+            message,
+        }
     })
 }
 
@@ -238,18 +256,32 @@ pub fn parse_motor(path: &Path, text: &str) -> Result<Motor, FixtureError> {
     )?;
     let electrical = match &raw.electrical {
         None => None,
-        Some(e) => Some(MotorElectrical {
-            supply_voltage: check.positive("electrical.supply_voltage_V", &e.supply_voltage_V)?,
-            winding_resistance: check.positive(
-                "electrical.winding_resistance_ohm",
-                &e.winding_resistance_ohm,
-            )?,
-            torque_constant: check.positive(
-                "electrical.torque_constant_mNm_per_A",
-                &e.torque_constant_mNm_per_A,
-            )? * 1e-3,
-            current_limit: check.positive("electrical.current_limit_A", &e.current_limit_A)?,
-        }),
+        Some(e) => {
+            let loss = |key: &str, v: &Option<Spanned<f64>>| match v {
+                None => Ok(0.0),
+                Some(v) => check.range(key, v, 0.0, true, f64::MAX),
+            };
+            Some(DcMotor {
+                supply_voltage: check
+                    .positive("electrical.supply_voltage_V", &e.supply_voltage_V)?,
+                winding_resistance: check.positive(
+                    "electrical.winding_resistance_ohm",
+                    &e.winding_resistance_ohm,
+                )?,
+                torque_constant: check.positive(
+                    "electrical.torque_constant_mNm_per_A",
+                    &e.torque_constant_mNm_per_A,
+                )? * 1e-3,
+                current_limit: check.positive("electrical.current_limit_A", &e.current_limit_A)?,
+                coulomb_friction: loss("electrical.coulomb_friction_mNm", &e.coulomb_friction_mNm)?
+                    * 1e-3,
+                viscous_friction: loss(
+                    "electrical.viscous_friction_mNm_per_krpm",
+                    &e.viscous_friction_mNm_per_krpm,
+                )? * 1e-3
+                    / (1000.0 * RPM),
+            })
+        }
     };
     Ok(Motor {
         name: raw.name,
@@ -389,6 +421,30 @@ plateau_torque_mNm = 0.5
 knee_speed_rpm = 3000
 no_load_speed_rpm = 20000
 "#;
+
+    #[test]
+    fn shipped_motor_physics_imply_its_curve() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/motors/didel-superslicks-7mm.toml");
+        let m = load_motor(&path).unwrap();
+        let truth = m
+            .electrical
+            .expect("the fixture has [electrical]")
+            .true_curve();
+        let rel = |a: f64, b: f64| (a - b).abs() / b;
+        assert!(
+            rel(truth.plateau_torque, m.curve.plateau_torque) < 0.005,
+            "{truth:?}"
+        );
+        assert!(
+            rel(truth.knee_speed, m.curve.knee_speed) < 0.005,
+            "{truth:?}"
+        );
+        assert!(
+            rel(truth.no_load_speed, m.curve.no_load_speed) < 0.005,
+            "{truth:?}"
+        );
+    }
 
     #[test]
     fn paths_in_a_file_are_relative_to_it() {

@@ -5,5 +5,13 @@
 
 pub mod fixtures;
 pub mod location;
+pub mod plan;
+pub mod protocols;
+pub mod runner;
+pub mod station;
+pub mod store;
 
 pub use fixtures::{FixtureError, load_motor, load_robot};
+pub use plan::{Campaign, load_campaign};
+pub use runner::{Observer, RunError, RunOptions, RunOutcome, run_campaign};
+pub use station::{Station, load_station};

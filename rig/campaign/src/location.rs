@@ -41,9 +41,75 @@ impl fmt::Display for LineColumn {
     }
 }
 
+/// The dotted key path (`dynamometer.port`, `protocol[2].settle_s`) of the
+/// deepest value in `text` whose span holds `span`, if any.
+pub fn key_at(text: &str, span: &Range<usize>) -> Option<String> {
+    use toml::de::{DeTable, DeValue};
+    fn contains(outer: &Range<usize>, inner: &Range<usize>) -> bool {
+        outer.start <= inner.start && inner.end <= outer.end.max(outer.start + 1)
+    }
+    // Tables' own spans may cover only their headers, so every table is
+    // searched; scalars and inline arrays match by their spans.
+    fn walk_value(
+        value: &toml::Spanned<DeValue>,
+        name: String,
+        span: &Range<usize>,
+    ) -> Option<String> {
+        match value.get_ref() {
+            DeValue::Table(t) => walk(t, &name, span),
+            DeValue::Array(items) => {
+                let inner = items
+                    .iter()
+                    .enumerate()
+                    .find_map(|(i, item)| walk_value(item, format!("{name}[{i}]"), span));
+                inner.or_else(|| contains(&value.span(), span).then_some(name))
+            }
+            _ => contains(&value.span(), span).then_some(name),
+        }
+    }
+    fn walk(table: &DeTable, prefix: &str, span: &Range<usize>) -> Option<String> {
+        table.iter().find_map(|(key, value)| {
+            let name = if prefix.is_empty() {
+                key.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", key.get_ref())
+            };
+            walk_value(value, name, span)
+        })
+    }
+    let doc = DeTable::parse(text).ok()?;
+    walk(doc.get_ref(), "", span)
+}
+
+/// A serde error from `toml` as one line, prefixed with the key it is about
+/// when its own text does not say.
+pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> (LineColumn, String) {
+    let span = e.span().unwrap_or(0..0);
+    let message = e.message().trim().replace('\n', " ");
+    let message = match key_at(text, &span) {
+        Some(key) if !message.contains('`') || message.starts_with("invalid") => {
+            format!("{key}: {message}")
+        }
+        _ => message,
+    };
+    (LineColumn::of_span(text, &span), message)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn finds_the_key_of_a_value() {
+        let text = "name = \"x\"\n[dynamometer]\nport = 3\n[[protocol]]\nkind = \"a\"\n[[protocol]]\nsettle_s = \"slow\"\n";
+        let at = |needle: &str| {
+            let i = text.find(needle).unwrap();
+            key_at(text, &(i..i + needle.len()))
+        };
+        assert_eq!(at("3").as_deref(), Some("dynamometer.port"));
+        assert_eq!(at("\"slow\"").as_deref(), Some("protocol[1].settle_s"));
+        assert_eq!(at("\"x\"").as_deref(), Some("name"));
+    }
 
     #[test]
     fn counts_lines_and_characters_from_one() {

@@ -7,7 +7,10 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use rig_campaign::fixtures::{load_layout, load_robot};
-use rig_emulator::{Environment, FaultConfig, RobotTwin, ServeOptions, TwinConfig, serve_robot};
+use rig_emulator::{
+    DynoFaults, DynoTwin, DynoTwinConfig, Environment, FaultConfig, RobotTwin, ServeOptions,
+    TwinConfig, serve_dyno, serve_robot,
+};
 use rig_wire::ApiMode;
 use std::io::Write;
 use std::path::PathBuf;
@@ -20,6 +23,31 @@ use std::time::Duration;
 pub enum EmulateCommand {
     /// The imageproc firmware twin of the robot behind its XBee radio.
     Robot(RobotArgs),
+    /// The dynamometer twin (the tail motor on a DSP6001-style bench).
+    Dyno(DynoArgs),
+}
+
+/// Options of `rig emulate dyno`.
+#[derive(Debug, Args)]
+pub struct DynoArgs {
+    /// Serve on a new pseudo-terminal and print its path.
+    #[arg(long, required = true)]
+    pty: bool,
+    /// Motor description file with an [electrical] section.
+    #[arg(long, default_value = "fixtures/motors/didel-superslicks-7mm.toml")]
+    motor: PathBuf,
+    /// Seed of the reading noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The controller's set-point ramp rate, rpm/s.
+    #[arg(long, default_value_t = 10_000.0)]
+    ramp_rpm_s: f64,
+    /// Flag an alarm this many milliseconds after start.
+    #[arg(long)]
+    alarm_after_ms: Option<u64>,
+    /// Stop answering this many milliseconds after start.
+    #[arg(long)]
+    silent_after_ms: Option<u64>,
 }
 
 /// Options of `rig emulate robot`.
@@ -79,7 +107,66 @@ fn parse_address(s: &str) -> Result<u16, String> {
 
 /// Run an emulator.
 pub fn run(cmd: EmulateCommand) -> Result<ExitCode> {
-    let EmulateCommand::Robot(args) = cmd;
+    match cmd {
+        EmulateCommand::Robot(args) => robot(args),
+        EmulateCommand::Dyno(args) => dyno(args),
+    }
+}
+
+fn dyno(args: DynoArgs) -> Result<ExitCode> {
+    if !(args.ramp_rpm_s.is_finite() && args.ramp_rpm_s > 0.0) {
+        bail!(
+            "--ramp-rpm-s {} is out of range: give a ramp rate above 0 rpm/s",
+            args.ramp_rpm_s
+        );
+    }
+    let motor = rig_campaign::load_motor(&args.motor).context("loading the motor")?;
+    let Some(physics) = motor.electrical else {
+        bail!(
+            "{}: no [electrical] section: the dynamometer twin needs the motor's supply voltage, resistance, torque constant and current limit",
+            args.motor.display()
+        );
+    };
+    let mut config = DynoTwinConfig::new(physics);
+    config.seed = args.seed;
+    config.ramp_rpm_s = args.ramp_rpm_s;
+    let faults = DynoFaults {
+        alarm_after: args.alarm_after_ms.map(Duration::from_millis),
+        silent_after: args.silent_after_ms.map(Duration::from_millis),
+    };
+    serve_on_pty(
+        &format!("{} on a DSP6001 twin", motor.name),
+        move |master| async move {
+            serve_dyno(master, Arc::new(Mutex::new(DynoTwin::new(config))), faults).await
+        },
+    )
+}
+
+/// Open a PTY, print its path, serve on it until the serve ends or Ctrl-C.
+fn serve_on_pty<F, Fut>(what: &str, serve: F) -> Result<ExitCode>
+where
+    F: FnOnce(tokio_serial::SerialStream) -> Fut,
+    Fut: std::future::Future<Output = std::io::Result<()>>,
+{
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let pty = rig_devices::transport::pty_pair().context("opening a pseudo-terminal")?;
+        println!("{}", pty.path);
+        std::io::stdout().flush().ok();
+        eprintln!("rig emulate: {what} on {}; Ctrl-C stops", pty.path);
+        let _hold_open = pty.slave;
+        tokio::select! {
+            served = serve(pty.master) => served.context("serving the pseudo-terminal")?,
+            _ = shutdown_signal() => eprintln!("rig emulate: stopped"),
+        }
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+fn robot(args: RobotArgs) -> Result<ExitCode> {
     let faults = FaultConfig {
         drop_frames: args.drop,
         corrupt_bytes: args.corrupt,
@@ -115,31 +202,17 @@ pub fn run(cmd: EmulateCommand) -> Result<ExitCode> {
         pace_baud: args.pace.then_some(args.baud),
         faults,
     };
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
-    runtime.block_on(async move {
-        let pty = rig_devices::transport::pty_pair().context("opening a pseudo-terminal")?;
-        println!("{}", pty.path);
-        std::io::stdout().flush().ok();
-        eprintln!(
-            "rig emulate robot: {} at address 0x{:04X} on {} (API mode {}, {} baud{}, seed {}); Ctrl-C stops",
-            robot.name,
-            args.addr,
-            pty.path,
-            args.api_mode,
-            args.baud,
-            if args.pace { ", paced" } else { ", unpaced" },
-            args.seed
-        );
-        let twin = Arc::new(Mutex::new(twin));
-        let _hold_open = pty.slave;
-        tokio::select! {
-            served = serve_robot(pty.master, twin, options) => served.context("serving the pseudo-terminal")?,
-            _ = shutdown_signal() => eprintln!("rig emulate robot: stopped"),
-        }
-        Ok(ExitCode::SUCCESS)
+    let what = format!(
+        "{} at address 0x{:04X} (API mode {}, {} baud{}, seed {})",
+        robot.name,
+        args.addr,
+        args.api_mode,
+        args.baud,
+        if args.pace { ", paced" } else { ", unpaced" },
+        args.seed
+    );
+    serve_on_pty(&what, move |master| async move {
+        serve_robot(master, Arc::new(Mutex::new(twin)), options).await
     })
 }
 

@@ -5,6 +5,7 @@
 
 mod emulate_cmd;
 mod model_cmd;
+mod run_cmd;
 mod table;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,8 @@ enum Command {
     /// Run a study of the tail–body model (the paper's section III).
     #[command(subcommand)]
     Model(model_cmd::ModelCommand),
+    /// Run a campaign of protocols on a station.
+    Run(run_cmd::RunArgs),
     /// Serve an emulated device that speaks the real one's bytes.
     #[command(subcommand)]
     Emulate(emulate_cmd::EmulateCommand),
@@ -47,6 +50,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Model(cmd) => model_cmd::run(cmd),
         Command::Emulate(cmd) => emulate_cmd::run(cmd),
+        Command::Run(args) => run_cmd::run(args),
     };
     match result {
         Ok(code) => code,

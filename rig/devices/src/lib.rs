@@ -5,10 +5,12 @@
 //! emulated robot is reached through the same driver over an in-process pipe
 //! or a pseudo-terminal.
 
+pub mod dyno;
 pub mod imageproc;
 pub mod robot;
 pub mod transport;
 
+pub use dyno::{Dsp6001, Dynamometer, DynoError, DynoLink, DynoReading};
 pub use imageproc::{ImageprocRobot, RobotLink};
 pub use robot::{ReadbackProgress, Robot, RobotError};
 pub use transport::{ByteStream, TransportError};

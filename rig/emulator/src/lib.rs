@@ -6,14 +6,18 @@
 //! - [`robot`]: the imageproc firmware twin of TAYLRoACH on the tail–body
 //!   model: queues, control loops, sensors, flash telemetry.
 //! - [`radio`]: the XBee module in front of it, with fault injection.
+//! - [`dyno`]: the dynamometer twin: the tail motor on a hysteresis brake
+//!   behind a DSP6001-style controller.
 //! - [`serve`]: the loop that runs both on a byte stream at 1 kHz, in real
 //!   or virtual (paused tokio) time, pacing output to the baud rate.
 
+pub mod dyno;
 pub mod faults;
 pub mod radio;
 pub mod robot;
 pub mod serve;
 
+pub use dyno::{DynoFaults, DynoTwin, DynoTwinConfig, serve_dyno};
 pub use faults::FaultConfig;
 pub use radio::Radio;
 pub use robot::{Environment, GroundModel, RobotTwin, TwinConfig};

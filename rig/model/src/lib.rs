@@ -17,5 +17,5 @@ pub mod params;
 pub mod studies;
 
 pub use dynamics::{BodyContact, Ground, Inputs, Simulator, State, TailContact};
-pub use motor::MotorCurve;
+pub use motor::{DcMotor, MotorCurve};
 pub use params::{ParamError, RobotParams, TailParams};

@@ -54,9 +54,86 @@ impl MotorCurve {
     }
 }
 
+/// A brushed DC motor behind a current-limited H-bridge at full effort, SI
+/// units: the physics a dynamometer measures and the piecewise-linear curve
+/// approximates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DcMotor {
+    /// Supply voltage at full effort, V.
+    pub supply_voltage: f64,
+    /// Winding resistance, Ω.
+    pub winding_resistance: f64,
+    /// Torque constant, N·m/A (= back-EMF constant, V·s/rad).
+    pub torque_constant: f64,
+    /// The H-bridge's current limit, A.
+    pub current_limit: f64,
+    /// Coulomb friction of brushes and bearings, N·m.
+    pub coulomb_friction: f64,
+    /// Viscous friction, N·m·s/rad.
+    pub viscous_friction: f64,
+}
+
+impl DcMotor {
+    /// Shaft torque at `speed` (rad/s, ≥ 0) and full effort. The bridge
+    /// limits the current and neither brakes nor recirculates, so the
+    /// winding current is never negative.
+    pub fn shaft_torque(&self, speed: f64) -> f64 {
+        let current = ((self.supply_voltage - self.torque_constant * speed)
+            / self.winding_resistance)
+            .clamp(0.0, self.current_limit);
+        let losses = if speed > 0.0 {
+            self.coulomb_friction + self.viscous_friction * speed
+        } else {
+            0.0
+        };
+        self.torque_constant * current - losses
+    }
+
+    /// The piecewise-linear curve this motor truly has: the current-limited
+    /// torque at stall, the speed where the current leaves the limit, and
+    /// the speed where the shaft torque reaches zero.
+    pub fn true_curve(&self) -> MotorCurve {
+        let (v, r, k) = (
+            self.supply_voltage,
+            self.winding_resistance,
+            self.torque_constant,
+        );
+        MotorCurve {
+            plateau_torque: k * self.current_limit - self.coulomb_friction,
+            knee_speed: (v - self.current_limit * r) / k,
+            no_load_speed: (k * v / r - self.coulomb_friction)
+                / (k * k / r + self.viscous_friction),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const RPM: f64 = std::f64::consts::PI / 30.0;
+
+    fn tail_motor() -> DcMotor {
+        DcMotor {
+            supply_voltage: 3.857,
+            winding_resistance: 6.586,
+            torque_constant: 1.56e-3,
+            current_limit: 0.5,
+            coulomb_friction: 1.2e-5,
+            viscous_friction: 0.0005e-3 / (1000.0 * RPM),
+        }
+    }
+
+    #[test]
+    fn true_curve_is_where_the_physics_says() {
+        let m = tail_motor();
+        let c = m.true_curve();
+        assert!((m.shaft_torque(1e-9) - c.plateau_torque).abs() < 1e-9);
+        assert!(m.shaft_torque(c.no_load_speed).abs() < 1e-12);
+        // On the plateau the current is at the limit; past the knee it is not.
+        let at = |w: f64| (m.supply_voltage - m.torque_constant * w) / m.winding_resistance;
+        assert!((at(c.knee_speed) - 0.5).abs() < 1e-12);
+    }
 
     fn curve() -> MotorCurve {
         MotorCurve {

@@ -8,8 +8,10 @@
 //! - [`commands`]: one type per imageproc command, with its encoding, its
 //!   decoding and what the robot sends back.
 //! - [`telemetry`]: telemetry samples decoded through a layout descriptor.
+//! - [`magtrol`]: the dynamometer controller's ASCII command lines.
 
 pub mod commands;
+pub mod magtrol;
 pub mod payload;
 pub mod telemetry;
 pub mod xbee;

@@ -1,0 +1,206 @@
+//! Campaign files (`protocols/*.toml`): a name, the station to run on by
+//! default, a seed, and a list of `[[protocol]]` tables, each with a `kind`
+//! and that kind's parameters. Stage one reads the header and each
+//! protocol's kind; stage two deserializes each protocol into its kind's own
+//! schema (unknown keys denied, spans kept) and validates it.
+
+use crate::fixtures::{Checker, FixtureError, parse, read, relative_to};
+use crate::location::{LineColumn, describe_toml_error};
+use crate::protocols::dyno_sweep::{DynoSweep, RawDynoSweep};
+use serde::Deserialize;
+use serde::de::IgnoredAny;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+/// The protocol kinds a campaign may list.
+pub const KINDS: &[&str] = &["dyno-sweep"];
+
+/// A validated campaign.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    /// Its name (used in the run directory's name).
+    pub name: String,
+    /// The file it came from.
+    pub source: PathBuf,
+    /// The file's text, kept for the run store.
+    pub text: String,
+    /// The station it names, resolved against the file.
+    pub station: Option<PathBuf>,
+    /// Seed of everything random on an emulated station.
+    pub seed: u64,
+    /// The protocols, in order.
+    pub protocols: Vec<Protocol>,
+}
+
+/// One protocol of a campaign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    /// Its name, unique in the campaign (a folder of the run).
+    pub name: String,
+    /// What it does.
+    pub spec: ProtocolSpec,
+}
+
+/// A protocol's kind and parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProtocolSpec {
+    /// A dynamometer torque–speed sweep.
+    DynoSweep(DynoSweep),
+}
+
+impl ProtocolSpec {
+    /// The kind's name as campaign files write it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ProtocolSpec::DynoSweep(_) => "dyno-sweep",
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHead {
+    name: Spanned<String>,
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: String,
+    station: Option<Spanned<String>>,
+    seed: Option<u64>,
+    /// Read in stage two, kind by kind; here only accepted.
+    #[serde(default)]
+    #[allow(dead_code)]
+    protocol: Vec<IgnoredAny>,
+}
+
+/// Deserialize one `[[protocol]]` table into `T`, keeping its spans.
+pub fn protocol_table<T: for<'de> Deserialize<'de>>(
+    path: &Path,
+    text: &str,
+    table: Spanned<DeTable<'_>>,
+) -> Result<T, FixtureError> {
+    T::deserialize(toml::de::Deserializer::from(table)).map_err(|e| {
+        let (at, message) = describe_toml_error(text, &e);
+        FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at,
+            message,
+        }
+    })
+}
+
+/// Parse and validate a campaign from `text`; `path` names it and anchors
+/// the relative paths inside it.
+pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError> {
+    let head: RawHead = parse(path, text)?;
+    let check = Checker { path, text };
+    let name = head.name.get_ref().trim().to_string();
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(check.invalid(
+            head.name.span(),
+            format!(
+                "name = \"{name}\" must be letters, digits, '-' or '_' (it names the run's folder)"
+            ),
+        ));
+    }
+    let doc = DeTable::parse(text).map_err(|e| {
+        let (at, message) = describe_toml_error(text, &e);
+        FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at,
+            message,
+        }
+    })?;
+    let items: Vec<Spanned<DeTable>> = match doc
+        .get_ref()
+        .get("protocol")
+        .map(|v| (v.span(), v.get_ref()))
+    {
+        Some((_, DeValue::Array(items))) => items
+            .iter()
+            .filter_map(|item| match item.get_ref() {
+                DeValue::Table(t) => Some(Spanned::new(item.span(), t.clone())),
+                _ => None,
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    if items.is_empty() {
+        return Err(FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at: LineColumn { line: 1, column: 1 },
+            message: format!(
+                "the campaign lists no protocols: add a [[protocol]] table with kind = one of {}",
+                KINDS.join(", ")
+            ),
+        });
+    }
+    let mut protocols: Vec<Protocol> = Vec::new();
+    for (i, item) in items.into_iter().enumerate() {
+        let at = item.span();
+        let kind = match item.get_ref().get("kind").map(|k| k.get_ref()) {
+            Some(DeValue::String(s)) => s.to_string(),
+            _ => {
+                return Err(check.invalid(
+                    at,
+                    format!(
+                        "protocol[{i}].kind is missing: give one of {}",
+                        KINDS.join(", ")
+                    ),
+                ));
+            }
+        };
+        let protocol = match kind.as_str() {
+            "dyno-sweep" => {
+                let raw: RawDynoSweep = protocol_table(path, text, item)?;
+                let sweep = DynoSweep::validate(&check, i, raw)?;
+                Protocol {
+                    name: sweep.name.clone(),
+                    spec: ProtocolSpec::DynoSweep(sweep),
+                }
+            }
+            other => {
+                let kind_span = match item.get_ref().get("kind") {
+                    Some(k) => k.span(),
+                    None => at,
+                };
+                return Err(check.invalid(
+                    kind_span,
+                    format!(
+                        "protocol[{i}].kind = \"{other}\" is unknown: give one of {}",
+                        KINDS.join(", ")
+                    ),
+                ));
+            }
+        };
+        if protocols.iter().any(|p| p.name == protocol.name) {
+            return Err(check.invalid(
+                at,
+                format!(
+                    "protocol[{i}].name = \"{}\" is used twice: names must be unique",
+                    protocol.name
+                ),
+            ));
+        }
+        protocols.push(protocol);
+    }
+    Ok(Campaign {
+        name,
+        source: path.to_path_buf(),
+        text: text.to_string(),
+        station: head
+            .station
+            .map(|s| relative_to(path, Path::new(s.get_ref()))),
+        seed: head.seed.unwrap_or(1),
+        protocols,
+    })
+}
+
+/// Read a campaign file.
+pub fn load_campaign(path: &Path) -> Result<Campaign, FixtureError> {
+    parse_campaign(path, &read(path)?)
+}

@@ -1,0 +1,452 @@
+//! Station files (`fixtures/stations/*.toml`): which device plays each role
+//! of an experiment and how to reach it. A role is emulated (a twin in this
+//! process, with a seed and optional faults) or on a serial port (the lab's
+//! radio or controller). The emulated station is the default, so campaigns
+//! run on a fresh machine with nothing attached.
+
+use crate::fixtures::{
+    Checker, FixtureError, Motor, Robot, load_layout, load_motor, load_robot, parse, read,
+    relative_to,
+};
+use crate::location::LineColumn;
+use rig_emulator::{DynoFaults, FaultConfig};
+use rig_wire::{ApiMode, Layout};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use toml::Spanned;
+
+/// The station every command uses unless told otherwise.
+pub const DEFAULT_STATION: &str = "fixtures/stations/emulated.toml";
+
+/// A validated station.
+#[derive(Debug, Clone)]
+pub struct Station {
+    /// Its name.
+    pub name: String,
+    /// The file it came from.
+    pub source: PathBuf,
+    /// The file's text, kept for the run store.
+    pub text: String,
+    /// The robot, if the station has one.
+    pub robot: Option<RobotRole>,
+    /// The dynamometer, if the station has one.
+    pub dynamometer: Option<DynoRole>,
+}
+
+/// How to reach a serial device.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SerialPort {
+    /// Port path.
+    pub port: String,
+    /// Baud rate.
+    pub baud: u32,
+}
+
+/// Where the robot is.
+#[derive(Debug, Clone)]
+pub enum RobotLocation {
+    /// The firmware twin, in process.
+    Emulated {
+        /// Seed of its noise and friction (the campaign's seed is mixed in).
+        seed: u64,
+        /// Faults to inject.
+        faults: FaultConfig,
+    },
+    /// Through the lab's radio.
+    Serial(SerialPort),
+}
+
+/// The robot role.
+#[derive(Debug, Clone)]
+pub struct RobotRole {
+    /// Where it is.
+    pub location: RobotLocation,
+    /// Its description (physics, for the twin and for model predictions).
+    pub robot: Robot,
+    /// Its telemetry layout.
+    pub layout: Layout,
+    /// Its radio address.
+    pub address: u16,
+    /// The radios' API mode.
+    pub api_mode: ApiMode,
+}
+
+/// Where the dynamometer is.
+#[derive(Debug, Clone)]
+pub enum DynoLocation {
+    /// The dynamometer twin, in process.
+    Emulated {
+        /// Seed of its reading noise.
+        seed: u64,
+        /// Faults to inject.
+        faults: DynoFaults,
+        /// The motor on its stand (with its electrical constants).
+        motor: Motor,
+    },
+    /// A DSP6001-compatible controller on a serial port.
+    Serial(SerialPort),
+}
+
+/// The dynamometer role.
+#[derive(Debug, Clone)]
+pub struct DynoRole {
+    /// Where it is.
+    pub location: DynoLocation,
+}
+
+impl Station {
+    /// Whether every device is emulated, so the run can use virtual time.
+    pub fn all_emulated(&self) -> bool {
+        let robot = self
+            .robot
+            .as_ref()
+            .is_none_or(|r| matches!(r.location, RobotLocation::Emulated { .. }));
+        let dyno = self
+            .dynamometer
+            .as_ref()
+            .is_none_or(|d| matches!(d.location, DynoLocation::Emulated { .. }));
+        robot && dyno
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStation {
+    name: String,
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: String,
+    robot: Option<RawRobotRole>,
+    dynamometer: Option<RawDynoRole>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobotRole {
+    kind: Spanned<String>,
+    robot: Option<Spanned<String>>,
+    layout: Option<Spanned<String>>,
+    address: Option<Spanned<i64>>,
+    api_mode: Option<Spanned<i64>>,
+    seed: Option<u64>,
+    port: Option<Spanned<String>>,
+    baud: Option<Spanned<i64>>,
+    faults: Option<RawRobotFaults>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobotFaults {
+    drop_frames: Option<Spanned<f64>>,
+    corrupt_bytes: Option<Spanned<f64>>,
+    reply_delay_ms: Option<u64>,
+    reset_after_s: Option<Spanned<f64>>,
+    #[serde(default)]
+    silent: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDynoRole {
+    kind: Spanned<String>,
+    motor: Option<Spanned<String>>,
+    seed: Option<u64>,
+    port: Option<Spanned<String>>,
+    baud: Option<Spanned<i64>>,
+    faults: Option<RawDynoFaults>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDynoFaults {
+    alarm_after_s: Option<Spanned<f64>>,
+    silent_after_s: Option<Spanned<f64>>,
+}
+
+const KINDS: &str = "\"emulated\" or \"serial\"";
+
+fn seconds(
+    check: &Checker,
+    key: &str,
+    v: &Option<Spanned<f64>>,
+) -> Result<Option<Duration>, FixtureError> {
+    v.as_ref()
+        .map(|v| {
+            check
+                .range(key, v, 0.0, true, 1e6)
+                .map(Duration::from_secs_f64)
+        })
+        .transpose()
+}
+
+fn serial(
+    check: &Checker,
+    role: &str,
+    kind: &Spanned<String>,
+    port: &Option<Spanned<String>>,
+    baud: &Option<Spanned<i64>>,
+    default_baud: u32,
+) -> Result<SerialPort, FixtureError> {
+    let port = port.as_ref().ok_or_else(|| {
+        check.invalid(
+            kind.span(),
+            format!("{role}.port is missing: a serial {role} needs the port it is on, e.g. port = \"/dev/ttyUSB0\""),
+        )
+    })?;
+    let baud = match baud {
+        None => default_baud,
+        Some(b) => {
+            let v = *b.get_ref();
+            if !rig_devices::transport::COMMON_BAUDS.contains(&(v as u32)) || v < 0 {
+                return Err(check.invalid(
+                    b.span(),
+                    format!(
+                        "{role}.baud = {v} is not a rate these devices use: give one of {:?}",
+                        rig_devices::transport::COMMON_BAUDS
+                    ),
+                ));
+            }
+            v as u32
+        }
+    };
+    Ok(SerialPort {
+        port: port.get_ref().clone(),
+        baud,
+    })
+}
+
+/// Robot and motor files a station names are relative to it; left out, they
+/// are the shipped ones beside `fixtures/stations/`.
+const DEFAULT_ROBOT: &str = "../robots/taylroach.toml";
+const DEFAULT_MOTOR: &str = "../motors/didel-superslicks-7mm.toml";
+
+fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotRole, FixtureError> {
+    let location = match raw.kind.get_ref().as_str() {
+        "emulated" => {
+            let f = raw.faults.as_ref();
+            let fraction = |key: &str, v: Option<&Spanned<f64>>| {
+                v.map_or(Ok(0.0), |v| check.range(key, v, 0.0, true, 1.0))
+            };
+            let faults = FaultConfig {
+                drop_frames: fraction(
+                    "robot.faults.drop_frames",
+                    f.and_then(|f| f.drop_frames.as_ref()),
+                )?,
+                corrupt_bytes: fraction(
+                    "robot.faults.corrupt_bytes",
+                    f.and_then(|f| f.corrupt_bytes.as_ref()),
+                )?,
+                reply_delay: Duration::from_millis(f.and_then(|f| f.reply_delay_ms).unwrap_or(0)),
+                reset_after: seconds(
+                    check,
+                    "robot.faults.reset_after_s",
+                    &f.and_then(|f| f.reset_after_s.clone()),
+                )?,
+                silent: f.is_some_and(|f| f.silent),
+            };
+            RobotLocation::Emulated {
+                seed: raw.seed.unwrap_or(1),
+                faults,
+            }
+        }
+        "serial" => RobotLocation::Serial(serial(
+            check, "robot", &raw.kind, &raw.port, &raw.baud, 57600,
+        )?),
+        other => {
+            return Err(check.invalid(
+                raw.kind.span(),
+                format!("robot.kind = \"{other}\" is unknown: give {KINDS}"),
+            ));
+        }
+    };
+    let robot_file = relative_to(
+        path,
+        Path::new(raw.robot.as_ref().map_or(DEFAULT_ROBOT, |r| r.get_ref())),
+    );
+    let robot = load_robot(&robot_file, None)?;
+    let layout = match &raw.layout {
+        None => Layout::builtin("taylroach-v1").expect("shipped"),
+        Some(l) => {
+            let name = l.get_ref();
+            let resolved = if Layout::builtin(name).is_some() {
+                name.clone()
+            } else {
+                relative_to(path, Path::new(name)).display().to_string()
+            };
+            load_layout(&resolved)?
+        }
+    };
+    let address = match &raw.address {
+        None => 0x2052,
+        Some(a) => {
+            let v = *a.get_ref();
+            u16::try_from(v).map_err(|_| {
+                check.invalid(
+                    a.span(),
+                    format!("robot.address = {v} is not a 16-bit address: give 0 to 0xFFFF"),
+                )
+            })?
+        }
+    };
+    let api_mode = match &raw.api_mode {
+        None => ApiMode::Unescaped,
+        Some(m) => u8::try_from(*m.get_ref())
+            .ok()
+            .and_then(ApiMode::from_number)
+            .ok_or_else(|| {
+                check.invalid(
+                    m.span(),
+                    format!("robot.api_mode = {} is invalid: give 1 or 2", m.get_ref()),
+                )
+            })?,
+    };
+    Ok(RobotRole {
+        location,
+        robot,
+        layout,
+        address,
+        api_mode,
+    })
+}
+
+fn dyno_role(check: &Checker, path: &Path, raw: &RawDynoRole) -> Result<DynoRole, FixtureError> {
+    let location = match raw.kind.get_ref().as_str() {
+        "emulated" => {
+            let motor_file = relative_to(
+                path,
+                Path::new(raw.motor.as_ref().map_or(DEFAULT_MOTOR, |m| m.get_ref())),
+            );
+            let motor = load_motor(&motor_file)?;
+            if motor.electrical.is_none() {
+                let span = raw.motor.as_ref().map_or(raw.kind.span(), |m| m.span());
+                return Err(check.invalid(
+                    span,
+                    format!(
+                        "dynamometer.motor: {} has no [electrical] section, which the dynamometer twin needs",
+                        motor_file.display()
+                    ),
+                ));
+            }
+            let f = raw.faults.as_ref();
+            DynoLocation::Emulated {
+                seed: raw.seed.unwrap_or(1),
+                faults: DynoFaults {
+                    alarm_after: seconds(
+                        check,
+                        "dynamometer.faults.alarm_after_s",
+                        &f.and_then(|f| f.alarm_after_s.clone()),
+                    )?,
+                    silent_after: seconds(
+                        check,
+                        "dynamometer.faults.silent_after_s",
+                        &f.and_then(|f| f.silent_after_s.clone()),
+                    )?,
+                },
+                motor,
+            }
+        }
+        "serial" => DynoLocation::Serial(serial(
+            check,
+            "dynamometer",
+            &raw.kind,
+            &raw.port,
+            &raw.baud,
+            19200,
+        )?),
+        other => {
+            return Err(check.invalid(
+                raw.kind.span(),
+                format!("dynamometer.kind = \"{other}\" is unknown: give {KINDS}"),
+            ));
+        }
+    };
+    Ok(DynoRole { location })
+}
+
+/// Parse and validate a station from `text`; `path` names it and anchors
+/// the relative paths inside it.
+pub fn parse_station(path: &Path, text: &str) -> Result<Station, FixtureError> {
+    let raw: RawStation = parse(path, text)?;
+    let check = Checker { path, text };
+    if raw.robot.is_none() && raw.dynamometer.is_none() {
+        return Err(FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at: LineColumn { line: 1, column: 1 },
+            message: "the station has no devices: give a [robot] or a [dynamometer] table".into(),
+        });
+    }
+    Ok(Station {
+        name: raw.name,
+        source: path.to_path_buf(),
+        text: text.to_string(),
+        robot: raw
+            .robot
+            .as_ref()
+            .map(|r| robot_role(&check, path, r))
+            .transpose()?,
+        dynamometer: raw
+            .dynamometer
+            .as_ref()
+            .map(|d| dyno_role(&check, path, d))
+            .transpose()?,
+    })
+}
+
+/// Read a station file.
+pub fn load_station(path: &Path) -> Result<Station, FixtureError> {
+    parse_station(path, &read(path)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn root() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    }
+
+    #[test]
+    fn the_shipped_emulated_station_loads() {
+        let s = load_station(&root().join(DEFAULT_STATION)).unwrap();
+        assert!(s.all_emulated());
+        assert!(s.robot.is_some() && s.dynamometer.is_some());
+    }
+
+    fn station_error(text: &str) -> String {
+        let path = root().join("fixtures/stations/test.toml");
+        parse_station(&path, text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn serial_roles_need_a_port_and_a_real_baud() {
+        let e = station_error("name = \"x\"\n[dynamometer]\nkind = \"serial\"\n");
+        assert!(
+            e.contains("test.toml:3:8: dynamometer.port is missing"),
+            "{e}"
+        );
+        let e = station_error(
+            "name = \"x\"\n[robot]\nkind = \"serial\"\nport = \"/dev/x\"\nbaud = 1234\n",
+        );
+        assert!(
+            e.contains("test.toml:5:8: robot.baud = 1234 is not a rate"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn wrong_types_and_kinds_name_their_key() {
+        let e = station_error("name = \"x\"\n[dynamometer]\nkind = \"serial\"\nport = 3\n");
+        assert!(
+            e.contains("test.toml:4:8: dynamometer.port: invalid type"),
+            "{e}"
+        );
+        let e = station_error("name = \"x\"\n[robot]\nkind = \"wireless\"\n");
+        assert!(
+            e.contains("robot.kind = \"wireless\" is unknown: give \"emulated\" or \"serial\""),
+            "{e}"
+        );
+        let e = station_error("name = \"x\"\n");
+        assert!(e.contains("no devices"), "{e}");
+    }
+}
