@@ -219,10 +219,10 @@ fn the_sweep_runs_through_a_pty_against_the_emulated_dyno() {
         journal.contains("DSP6001 twin"),
         "the device identifies itself in the journal"
     );
-    assert!(
-        (fitted.curve.plateau_torque - 0.768e-3).abs() < 0.05 * 0.768e-3,
-        "{:?}",
-        fitted.curve
-    );
+    let truth = load_motor(&Path::new(ROOT).join("fixtures/motors/didel-superslicks-7mm.toml"))
+        .unwrap()
+        .curve;
+    let off = (fitted.curve.plateau_torque - truth.plateau_torque).abs() / truth.plateau_torque;
+    assert!(off < 0.05, "a short sweep still finds the plateau: {:?}", fitted.curve);
     std::fs::remove_dir_all(out).ok();
 }

@@ -16,9 +16,9 @@ fn robot() -> RobotParams {
     let rpm = 2.0 * PI / 60.0;
     RobotParams {
         body_mass: 0.04254,
-        body_yaw_inertia: 6.0e-5,
+        body_yaw_inertia: 4.5e-5,
         body_half_length: 0.05,
-        body_half_width: 0.0225,
+        body_half_width: 0.0185,
         tail: TailParams {
             length: 0.102,
             end_mass: 0.004,
@@ -30,9 +30,9 @@ fn robot() -> RobotParams {
         gear_ratio: 60.0,
         drivetrain_efficiency: 0.25,
         motor: MotorCurve {
-            plateau_torque: 0.768e-3,
-            knee_speed: 3450.0 * rpm,
-            no_load_speed: 23000.0 * rpm,
+            plateau_torque: 0.70e-3,
+            knee_speed: 3800.0 * rpm,
+            no_load_speed: 21000.0 * rpm,
         },
     }
 }
