@@ -223,6 +223,10 @@ fn the_sweep_runs_through_a_pty_against_the_emulated_dyno() {
         .unwrap()
         .curve;
     let off = (fitted.curve.plateau_torque - truth.plateau_torque).abs() / truth.plateau_torque;
-    assert!(off < 0.05, "a short sweep still finds the plateau: {:?}", fitted.curve);
+    assert!(
+        off < 0.05,
+        "a short sweep still finds the plateau: {:?}",
+        fitted.curve
+    );
     std::fs::remove_dir_all(out).ok();
 }

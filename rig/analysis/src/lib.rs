@@ -5,8 +5,13 @@
 //! - [`motor_fit`]: the piecewise-linear torque–speed fit of a dynamometer
 //!   sweep (the paper's Fig. 5), with residuals and confidence intervals.
 //! - [`sweep`]: a sweep's readings from the run store, averaged per point.
+//! - [`results`]: a run's results.csv summarised per condition.
+//! - [`trials`]: what a trial's telemetry measures (yaw rate over the
+//!   actuation, heading error, tail step response): the campaign's evaluator.
 
 pub mod motor_fit;
+pub mod results;
 pub mod sweep;
+pub mod trials;
 
 pub use motor_fit::{FitError, MotorFit, TorqueSpeedPoint, fit_motor};

@@ -5,11 +5,13 @@
 
 pub mod fixtures;
 pub mod location;
+pub mod operator;
 pub mod plan;
 pub mod protocols;
 pub mod runner;
 pub mod station;
 pub mod store;
+pub mod trials;
 
 pub use fixtures::{FixtureError, load_motor, load_robot};
 pub use plan::{Campaign, load_campaign};

@@ -6,7 +6,9 @@
 
 use crate::fixtures::{Checker, FixtureError, parse, read, relative_to};
 use crate::location::{LineColumn, describe_toml_error};
+use crate::protocols::batteries::{Battery, BatteryKind, RawBattery};
 use crate::protocols::dyno_sweep::{DynoSweep, RawDynoSweep};
+use crate::protocols::slope::{RawSlope, SlopeFriction};
 use serde::Deserialize;
 use serde::de::IgnoredAny;
 use std::path::{Path, PathBuf};
@@ -14,7 +16,14 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 /// The protocol kinds a campaign may list.
-pub const KINDS: &[&str] = &["dyno-sweep"];
+pub const KINDS: &[&str] = &[
+    "dyno-sweep",
+    "slope-friction",
+    "open-loop-battery",
+    "closed-loop-battery",
+    "free-fall",
+    "tail-step",
+];
 
 /// A validated campaign.
 #[derive(Debug, Clone)]
@@ -47,6 +56,10 @@ pub struct Protocol {
 pub enum ProtocolSpec {
     /// A dynamometer torque–speed sweep.
     DynoSweep(DynoSweep),
+    /// Friction by slope balance at each leg frequency.
+    Slope(SlopeFriction),
+    /// A battery of robot trials.
+    Battery(Battery),
 }
 
 impl ProtocolSpec {
@@ -54,7 +67,23 @@ impl ProtocolSpec {
     pub fn kind(&self) -> &'static str {
         match self {
             ProtocolSpec::DynoSweep(_) => "dyno-sweep",
+            ProtocolSpec::Slope(_) => "slope-friction",
+            ProtocolSpec::Battery(b) => b.kind.name(),
         }
+    }
+
+    /// Steps the protocol runs (points, trials), for progress.
+    pub fn steps(&self) -> usize {
+        match self {
+            ProtocolSpec::DynoSweep(s) => s.points().len(),
+            ProtocolSpec::Slope(s) => s.trials().len(),
+            ProtocolSpec::Battery(b) => b.trials.len(),
+        }
+    }
+
+    /// Whether it needs the robot.
+    pub fn needs_robot(&self) -> bool {
+        !matches!(self, ProtocolSpec::DynoSweep(_))
     }
 }
 
@@ -161,6 +190,23 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 Protocol {
                     name: sweep.name.clone(),
                     spec: ProtocolSpec::DynoSweep(sweep),
+                }
+            }
+            "slope-friction" => {
+                let raw: RawSlope = protocol_table(path, text, item)?;
+                let slope = SlopeFriction::validate(&check, i, raw)?;
+                Protocol {
+                    name: slope.name.clone(),
+                    spec: ProtocolSpec::Slope(slope),
+                }
+            }
+            k if BatteryKind::from_name(k).is_some() => {
+                let raw: RawBattery = protocol_table(path, text, item)?;
+                let battery =
+                    Battery::validate(&check, i, BatteryKind::from_name(k).expect("matched"), raw)?;
+                Protocol {
+                    name: battery.name.clone(),
+                    spec: ProtocolSpec::Battery(battery),
                 }
             }
             other => {

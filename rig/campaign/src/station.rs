@@ -32,6 +32,9 @@ pub struct Station {
     pub robot: Option<RobotRole>,
     /// The dynamometer, if the station has one.
     pub dynamometer: Option<DynoRole>,
+    /// Run on the wall clock even when every device is emulated (a demo, or
+    /// a test that must interrupt a run part-way).
+    pub wall_clock: bool,
 }
 
 /// How to reach a serial device.
@@ -108,6 +111,12 @@ impl Station {
             .is_none_or(|d| matches!(d.location, DynoLocation::Emulated { .. }));
         robot && dyno
     }
+
+    /// Whether the run can use virtual time: every device emulated and the
+    /// station does not ask for the wall clock.
+    pub fn virtual_time(&self) -> bool {
+        self.all_emulated() && !self.wall_clock
+    }
 }
 
 #[derive(Deserialize)]
@@ -119,6 +128,7 @@ struct RawStation {
     description: String,
     robot: Option<RawRobotRole>,
     dynamometer: Option<RawDynoRole>,
+    clock: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -376,7 +386,21 @@ pub fn parse_station(path: &Path, text: &str) -> Result<Station, FixtureError> {
             message: "the station has no devices: give a [robot] or a [dynamometer] table".into(),
         });
     }
+    let wall_clock = match &raw.clock {
+        None => false,
+        Some(c) => match c.get_ref().as_str() {
+            "virtual" => false,
+            "wall" => true,
+            other => {
+                return Err(check.invalid(
+                    c.span(),
+                    format!("clock = \"{other}\" is unknown: give \"virtual\" or \"wall\""),
+                ));
+            }
+        },
+    };
     Ok(Station {
+        wall_clock,
         name: raw.name,
         source: path.to_path_buf(),
         text: text.to_string(),

@@ -88,6 +88,22 @@ impl RunStore {
         Ok(RunStore { dir, journal })
     }
 
+    /// An existing run directory, to go on with.
+    pub fn open(dir: &Path) -> std::io::Result<RunStore> {
+        let path = dir.join(JOURNAL);
+        if !path.is_file() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "not a run directory (no journal.jsonl)",
+            ));
+        }
+        let journal = OpenOptions::new().append(true).open(path)?;
+        Ok(RunStore {
+            dir: dir.to_path_buf(),
+            journal,
+        })
+    }
+
     /// The run's directory.
     pub fn dir(&self) -> &Path {
         &self.dir

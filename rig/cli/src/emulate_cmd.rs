@@ -196,6 +196,7 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
     let mut twin = RobotTwin::new(config);
     twin.set_environment(Environment {
         airborne: args.airborne,
+        ..Environment::default()
     });
     let options = ServeOptions {
         api_mode: ApiMode::from_number(args.api_mode).expect("clap checked 1..=2"),

@@ -27,6 +27,8 @@ enum Command {
     Model(model_cmd::ModelCommand),
     /// Run a campaign of protocols on a station.
     Run(run_cmd::RunArgs),
+    /// Check a campaign or station file without running it.
+    Check(run_cmd::CheckArgs),
     /// Serve an emulated device that speaks the real one's bytes.
     #[command(subcommand)]
     Emulate(emulate_cmd::EmulateCommand),
@@ -51,6 +53,7 @@ pub fn main() -> ExitCode {
         Command::Model(cmd) => model_cmd::run(cmd),
         Command::Emulate(cmd) => emulate_cmd::run(cmd),
         Command::Run(args) => run_cmd::run(args),
+        Command::Check(args) => run_cmd::check(args),
     };
     match result {
         Ok(code) => code,

@@ -1,29 +1,39 @@
-//! `rig run FILE`: run a campaign on a station (the emulated one unless told
-//! otherwise), with progress per protocol, then write what the data supports
-//! and print a summary and the run directory. Exit codes as DESIGN.md says.
+//! `rig run FILE` and `rig run --resume DIR`: run a campaign on a station
+//! (the emulated one unless told otherwise), with progress per protocol and
+//! trial, then write what the data supports and print a summary and the run
+//! directory. Ctrl-C or SIGTERM stops the robot and releases the brake
+//! before the command exits, and says so. `rig check FILE` validates.
 
+use crate::emulate_cmd::shutdown_signal;
 use crate::table::Table;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rig_campaign::runner::{Observer, RunError, RunOptions};
+use rig_analysis::results::{load_results, summarize};
+use rig_analysis::trials::PaperTrials;
+use rig_campaign::plan::ProtocolSpec;
+use rig_campaign::runner::{Observer, RunError, RunOptions, read_journal};
 use rig_campaign::station::DEFAULT_STATION;
-use rig_campaign::{load_campaign, load_station, run_campaign};
+use rig_campaign::{Campaign, Station, load_campaign, load_station, run_campaign};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Options of `rig run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// Campaign file (protocols/*.toml).
-    file: PathBuf,
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    file: Option<PathBuf>,
+    /// Go on with an interrupted run from its first trial not in the journal.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
     /// Station file; default: the campaign's own, else the emulated station.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     station: Option<PathBuf>,
     /// Seed for everything random on an emulated station (default: the
     /// campaign's).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     seed: Option<u64>,
     /// Folder for run directories.
     #[arg(long, default_value = "runs")]
@@ -31,6 +41,13 @@ pub struct RunArgs {
     /// No progress bars.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// Options of `rig check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// A campaign or station file.
+    file: PathBuf,
 }
 
 /// Progress bars on a terminal, nothing elsewhere.
@@ -48,7 +65,7 @@ impl Observer for Bars {
             ProgressDrawTarget::hidden()
         });
         bar.set_style(
-            ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} {msg}")
+            ProgressStyle::with_template("{prefix:>34} [{bar:30}] {pos}/{len} {msg}")
                 .expect("valid template")
                 .progress_chars("=> "),
         );
@@ -74,20 +91,58 @@ impl Observer for Bars {
     }
 }
 
+/// The campaign, station and seed of a run directory, checked against the
+/// copies it keeps.
+fn resumed(dir: &Path) -> Result<(Campaign, Station, u64)> {
+    let events =
+        read_journal(dir).with_context(|| format!("{}: not a run directory", dir.display()))?;
+    let start = events
+        .iter()
+        .find(|e| e["event"] == "run_started")
+        .with_context(|| format!("{}: the journal has no run_started event", dir.display()))?;
+    let path = |key: &str| PathBuf::from(start[key].as_str().unwrap_or_default());
+    let campaign = load_campaign(&path("campaign_file")).context("loading the run's campaign")?;
+    let station = load_station(&path("station_file")).context("loading the run's station")?;
+    for (name, now) in [
+        ("campaign.toml", &campaign.text),
+        ("station.toml", &station.text),
+    ] {
+        let then = std::fs::read_to_string(dir.join(name)).unwrap_or_default();
+        if &then != now {
+            bail!(
+                "{}: {name} has changed since the run started; resume only what was planned (or start a new run)",
+                dir.display()
+            );
+        }
+    }
+    let seed = start["seed"].as_u64().unwrap_or(campaign.seed);
+    Ok((campaign, station, seed))
+}
+
 /// Run a campaign.
 pub fn run(args: RunArgs) -> Result<ExitCode> {
-    let campaign = load_campaign(&args.file).context("loading the campaign")?;
-    let station_path = args
-        .station
-        .clone()
-        .or_else(|| campaign.station.clone())
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_STATION));
-    let station = load_station(&station_path).context("loading the station")?;
+    let (campaign, station, seed) = match (&args.file, &args.resume) {
+        (_, Some(dir)) => resumed(dir)?,
+        (Some(file), None) => {
+            let campaign = load_campaign(file).context("loading the campaign")?;
+            let station_path = args
+                .station
+                .clone()
+                .or_else(|| campaign.station.clone())
+                .unwrap_or_else(|| PathBuf::from(DEFAULT_STATION));
+            let station = load_station(&station_path).context("loading the station")?;
+            let seed = args.seed.unwrap_or(campaign.seed);
+            (campaign, station, seed)
+        }
+        (None, None) => bail!("give a campaign file, or --resume DIR"),
+    };
+    check_roles(&campaign, &station)?;
     let options = RunOptions {
         out_root: args.out.clone(),
-        seed: args.seed,
+        seed: Some(seed),
+        resume: args.resume.clone(),
     };
-    let virtual_time = station.all_emulated();
+    let virtual_time = station.virtual_time();
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .start_paused(virtual_time)
@@ -98,30 +153,188 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         visible: !args.quiet && std::io::stderr().is_terminal(),
     };
     eprintln!(
-        "rig run: {} ({} protocols) on station {}{}",
+        "rig run: {} ({} protocols) on station {}{}, seed {seed}",
         campaign.name,
         campaign.protocols.len(),
         station.name,
         if virtual_time { ", virtual time" } else { "" }
     );
-    let outcome = runtime.block_on(run_campaign(&campaign, &station, &options, &mut bars));
+    let outcome = runtime.block_on(async {
+        let (stop, cancel) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            shutdown_signal().await;
+            let _ = stop.send(true);
+        });
+        run_campaign(
+            &campaign,
+            &station,
+            &options,
+            &mut bars,
+            &PaperTrials,
+            cancel,
+        )
+        .await
+    });
     let outcome = match outcome {
         Ok(o) => o,
-        Err(e @ RunError::Protocol { .. }) => {
-            eprintln!("error: {e}");
+        Err(e @ (RunError::Protocol { .. } | RunError::Interrupted { .. })) => {
+            eprintln!("rig run: {e}");
             return Ok(ExitCode::from(2));
         }
         Err(e) => return Err(e).context("running the campaign"),
     };
     let artifacts = rig_report::finish_run(&outcome.dir).context("writing the results")?;
-    let mut t = Table::new(&["protocol", "kind", "result"]);
+    let mut t = Table::new(&["protocol", "kind", "ran"]);
     for r in &outcome.results {
         t.row(vec![r.name.clone(), r.kind.clone(), r.summary.clone()]);
     }
-    print!("{}", t.render());
+    println!("{}", t.render());
+    let breached = print_summary(&campaign, &outcome.dir)?;
     for a in &artifacts {
         println!("{}: {}", a.path.display(), a.summary);
     }
     println!("run directory: {}", outcome.dir.display());
+    Ok(if breached.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        for b in &breached {
+            eprintln!("rig run: outside its limit: {b}");
+        }
+        ExitCode::from(1)
+    })
+}
+
+/// Every protocol's device is on the station.
+fn check_roles(campaign: &Campaign, station: &Station) -> Result<()> {
+    for p in &campaign.protocols {
+        if p.spec.needs_robot() && station.robot.is_none() {
+            bail!(
+                "protocol {} needs a robot but station {} ({}) has no [robot]",
+                p.name,
+                station.name,
+                station.source.display()
+            );
+        }
+        if !p.spec.needs_robot() && station.dynamometer.is_none() {
+            bail!(
+                "protocol {} needs a dynamometer but station {} ({}) has no [dynamometer]",
+                p.name,
+                station.name,
+                station.source.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The per-condition table; returns the limits that were exceeded.
+fn print_summary(campaign: &Campaign, dir: &Path) -> Result<Vec<String>> {
+    let rows = load_results(&dir.join("results.csv")).map_err(anyhow::Error::msg)?;
+    let summary = summarize(&rows);
+    let mut t = Table::new(&[
+        "protocol",
+        "condition",
+        "n",
+        "mean",
+        "sd",
+        "RMS",
+        "stop hits",
+        "unit",
+    ]);
+    let mut breached = Vec::new();
+    for s in &summary {
+        let mut condition = Vec::new();
+        if let Some(f) = s.leg_hz {
+            condition.push(format!("{f} Hz"));
+        }
+        if let Some(c) = s.command_deg {
+            condition.push(format!("{c}°"));
+        }
+        let turns = s.kind == "closed-loop-battery";
+        t.row(vec![
+            s.protocol.clone(),
+            condition.join(", "),
+            s.n.to_string(),
+            format!("{:.3}", s.mean),
+            format!("{:.3}", s.sd),
+            if turns {
+                format!("{:.2}", s.rms)
+            } else {
+                String::new()
+            },
+            if turns {
+                s.stop_hits.to_string()
+            } else {
+                String::new()
+            },
+            if s.unit.is_empty() {
+                "mu".into()
+            } else {
+                s.unit.clone()
+            },
+        ]);
+        let limit = campaign
+            .protocols
+            .iter()
+            .find(|p| p.name == s.protocol)
+            .and_then(|p| match &p.spec {
+                ProtocolSpec::Battery(b) => b.max_rms_error_deg,
+                _ => None,
+            });
+        if let Some(limit) = limit
+            && s.rms > limit
+        {
+            breached.push(format!(
+                "{} at {}: RMS heading error {:.2}° over the limit of {limit}°",
+                s.protocol,
+                condition.join(", "),
+                s.rms
+            ));
+        }
+    }
+    if !summary.is_empty() {
+        print!("{}", t.render());
+    }
+    Ok(breached)
+}
+
+/// Validate a campaign or station file without running it.
+pub fn check(args: CheckArgs) -> Result<ExitCode> {
+    let text = std::fs::read_to_string(&args.file)
+        .with_context(|| format!("{}: cannot read", args.file.display()))?;
+    let is_station = text.lines().any(|l| {
+        let l = l.trim();
+        l == "[robot]" || l == "[dynamometer]"
+    });
+    if is_station {
+        let station = load_station(&args.file)?;
+        println!(
+            "{}: station {} is valid ({}{})",
+            args.file.display(),
+            station.name,
+            if station.all_emulated() {
+                "emulated"
+            } else {
+                "hardware"
+            },
+            match (&station.robot, &station.dynamometer) {
+                (Some(_), Some(_)) => ", robot and dynamometer",
+                (Some(_), None) => ", robot",
+                _ => ", dynamometer",
+            }
+        );
+    } else {
+        let campaign = load_campaign(&args.file)?;
+        if let Some(station) = &campaign.station {
+            load_station(station).context("loading the campaign's station")?;
+        }
+        let steps: usize = campaign.protocols.iter().map(|p| p.spec.steps()).sum();
+        println!(
+            "{}: campaign {} is valid: {} protocols, {steps} trials or points",
+            args.file.display(),
+            campaign.name,
+            campaign.protocols.len()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

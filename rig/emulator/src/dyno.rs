@@ -275,7 +275,10 @@ where
     let mut buf = [0u8; 512];
     let mut alarm_done = false;
     loop {
+        // Biased, not random: in virtual time the same run must be the
+        // same bytes in the same order, every time.
         tokio::select! {
+            biased;
             read = reader.read(&mut buf) => {
                 let n = read?;
                 if n == 0 {

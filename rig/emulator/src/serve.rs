@@ -76,7 +76,10 @@ where
     ticker.set_missed_tick_behavior(MissedTickBehavior::Burst);
     let mut buf = vec![0u8; 4096];
     let result = loop {
+        // Biased, not random: in virtual time the same run must be the
+        // same bytes in the same order, every time.
         tokio::select! {
+            biased;
             read = reader.read(&mut buf) => match read {
                 Ok(0) => break Ok(()),
                 Ok(n) => {

@@ -1,5 +1,258 @@
-//! Experiment protocols: each plans its steps and runs them through the
+//! Experiment protocols: each plans its trials and runs them through the
 //! device traits only, handing every measurement to the run store as it is
-//! taken.
+//! taken. What a trial's telemetry means (a yaw rate, a heading error) is
+//! worked out by an [`Evaluator`] the caller hands in, since that is the
+//! analysis crate's job, not this one's.
 
+pub mod batteries;
 pub mod dyno_sweep;
+pub mod slope;
+
+use crate::fixtures::{Checker, FixtureError};
+use rig_model::RobotParams;
+use rig_wire::commands::{MoveKind, MoveSegment, PidGains, TailSegment};
+use rig_wire::{Layout, Sample};
+use std::time::Duration;
+use toml::Spanned;
+
+/// Highest leg frequency the robot's legs can be driven at, Hz.
+pub const MAX_LEG_HZ: f64 = 15.0;
+/// Gyro control's encoder limits (the firmware cuts the tail outside them).
+pub const GYRO_LIMITS_DEG: (f64, f64) = (-115.0, 130.0);
+/// Telemetry rate, Hz.
+pub const TELEMETRY_HZ: f64 = 150.0;
+
+/// What a trial measures, for its evaluator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Measure {
+    /// Mean body yaw rate over the tail's actuation (open loop, free fall).
+    ActuationYawRate,
+    /// Heading error at the end of gyro control, and whether the tail hit
+    /// its stop.
+    TurnError,
+    /// 5 % settling time and steady-state error of a tail step.
+    TailStep,
+}
+
+/// The condition a trial runs under.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Condition {
+    /// Leg frequency, Hz.
+    pub leg_hz: Option<f64>,
+    /// Commanded turn or step, degrees.
+    pub command_deg: Option<f64>,
+    /// Repetition number at this condition, from 0.
+    pub repeat: u32,
+}
+
+/// One planned robot trial: what to queue, what to record, what to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotTrial {
+    /// Number within its protocol, from 0.
+    pub index: usize,
+    /// Its condition.
+    pub condition: Condition,
+    /// Held off the ground (the operator holds it).
+    pub airborne: bool,
+    /// Tail angle to reset to before the trial, degrees, and how long to
+    /// give the position loop.
+    pub reset_tail: Option<(f64, Duration)>,
+    /// Leg motion queue.
+    pub moves: Vec<MoveSegment>,
+    /// Tail queue.
+    pub tail: Vec<TailSegment>,
+    /// Telemetry samples to record from the start of the queues.
+    pub samples: u32,
+    /// How long the queues run.
+    pub duration: Duration,
+    /// What to make of the telemetry.
+    pub measure: Measure,
+    /// Length of the measured window (actuation or control), s.
+    pub window_s: f64,
+}
+
+/// The gains a protocol sets before its trials.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// Leg motor loops (both sides).
+    pub legs: PidGains,
+    /// Legged steering loop.
+    pub steering: PidGains,
+    /// Tail position loop.
+    pub tail: PidGains,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Gains {
+            legs: PidGains {
+                kp: 100,
+                ki: 5,
+                kd: 0,
+                kaw: 0,
+                kff: 0,
+            },
+            steering: PidGains {
+                kp: 50,
+                ki: 0,
+                kd: 2,
+                kaw: 0,
+                kff: 0,
+            },
+            tail: PidGains {
+                kp: 200,
+                ki: 0,
+                kd: 8,
+                kaw: 0,
+                kff: 0,
+            },
+        }
+    }
+}
+
+/// A trial's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialResult {
+    /// The headline number (yaw rate, heading error, settling time).
+    pub value: f64,
+    /// Its unit.
+    pub unit: String,
+    /// Whether the tail hit its stop, where that is measured.
+    pub hit_stop: Option<bool>,
+    /// Other numbers, named with their units.
+    pub extra: Vec<(String, f64)>,
+}
+
+/// Works out a trial's result from its telemetry.
+pub trait Evaluator: Send + Sync {
+    /// The result of `trial`, from its `samples` under `layout`, for the
+    /// robot `params`; an error says why the telemetry cannot give one.
+    fn evaluate(
+        &self,
+        trial: &RobotTrial,
+        layout: &Layout,
+        samples: &[Sample],
+        params: &RobotParams,
+    ) -> Result<TrialResult, String>;
+}
+
+/// A constant-set-point leg segment at `hz` (100 counts per Hz) for `ms`.
+pub fn run_segment(hz: f64, ms: u32, steering: bool) -> MoveSegment {
+    let counts = (hz * 100.0).round() as i16;
+    MoveSegment {
+        input_left: counts,
+        input_right: counts,
+        duration_ms: ms,
+        kind: if hz > 0.0 {
+            MoveKind::Constant
+        } else {
+            MoveKind::Idle
+        },
+        params: [0; 3],
+        steering_type: u16::from(steering),
+        steering_rate: 0,
+    }
+}
+
+/// Parse optional `[kp, ki, kd, kaw, kff]` gains.
+pub fn gains(
+    check: &Checker,
+    key: &str,
+    v: &Option<Spanned<Vec<i64>>>,
+    default: PidGains,
+) -> Result<PidGains, FixtureError> {
+    let Some(v) = v else { return Ok(default) };
+    let g = v.get_ref();
+    let ok = g.len() == 5 && g.iter().all(|x| i16::try_from(*x).is_ok());
+    if !ok {
+        return Err(check.invalid(
+            v.span(),
+            format!(
+                "{key} must be five integers [kp, ki, kd, kaw, kff], each from -32768 to 32767"
+            ),
+        ));
+    }
+    Ok(PidGains {
+        kp: g[0] as i16,
+        ki: g[1] as i16,
+        kd: g[2] as i16,
+        kaw: g[3] as i16,
+        kff: g[4] as i16,
+    })
+}
+
+/// Leg frequencies, each within what the robot can do.
+pub fn leg_frequencies(
+    check: &Checker,
+    key: &str,
+    v: &Option<Spanned<Vec<f64>>>,
+    default: &[f64],
+) -> Result<Vec<f64>, FixtureError> {
+    let Some(v) = v else {
+        return Ok(default.to_vec());
+    };
+    let list = v.get_ref();
+    if list.is_empty()
+        || list
+            .iter()
+            .any(|f| !(f.is_finite() && (0.0..=MAX_LEG_HZ).contains(f)))
+    {
+        return Err(check.invalid(
+            v.span(),
+            format!("{key} needs at least one leg frequency, each from 0 to {MAX_LEG_HZ} Hz (what the legs can do)"),
+        ));
+    }
+    Ok(list.clone())
+}
+
+/// A whole number of trials in `min..=max`.
+pub fn count(
+    check: &Checker,
+    key: &str,
+    v: &Option<Spanned<i64>>,
+    default: u32,
+    min: u32,
+    why: &str,
+) -> Result<u32, FixtureError> {
+    let Some(v) = v else { return Ok(default) };
+    let n = *v.get_ref();
+    if n < i64::from(min) || n > 1000 {
+        return Err(check.invalid(
+            v.span(),
+            format!("{key} = {n} is out of range: give {min} to 1000{why}"),
+        ));
+    }
+    Ok(n as u32)
+}
+
+/// The tail's reset angle: inside gyro control's encoder limits.
+pub fn reset_angle(
+    check: &Checker,
+    key: &str,
+    v: &Option<Spanned<f64>>,
+) -> Result<f64, FixtureError> {
+    let Some(v) = v else { return Ok(125.0) };
+    let a = *v.get_ref();
+    let (lo, hi) = GYRO_LIMITS_DEG;
+    if !(a > lo && a < hi) {
+        return Err(check.invalid(
+            v.span(),
+            format!("{key} = {a} is outside the tail's reach under control: give an angle between {lo} and {hi} degrees"),
+        ));
+    }
+    Ok(a)
+}
+
+/// Seconds within `(0, max]`.
+pub fn seconds(
+    check: &Checker,
+    key: &str,
+    v: &Option<Spanned<f64>>,
+    default: f64,
+    max: f64,
+) -> Result<f64, FixtureError> {
+    match v {
+        None => Ok(default),
+        Some(v) => check.range(key, v, 0.0, false, max),
+    }
+}

@@ -50,6 +50,9 @@ impl Legs {
             if s.kind == MoveKind::QueueFlush {
                 self.queue.clear();
                 self.running = None;
+                if self.thrust.is_none() {
+                    self.setpoint = 0.0;
+                }
             } else {
                 self.queue.push_back(*s);
             }
@@ -61,6 +64,10 @@ impl Legs {
         let hz = f64::from(c.left.max(c.right)) / per_hz;
         let ms = u32::from(c.left_ms.max(c.right_ms));
         self.thrust = (ms > 0 && hz > 0.0).then_some((hz, ms));
+        if self.thrust.is_none() && self.running.is_none() {
+            // Zero thrust with nothing queued: the set point drops at once.
+            self.setpoint = 0.0;
+        }
     }
 
     /// Stop at once: queue, thrust, set point.

@@ -101,7 +101,13 @@ impl TwinConfig {
 pub struct Environment {
     /// Held off the ground: no friction at all.
     pub airborne: bool,
+    /// The slope stage's angle, degrees (the robot faces uphill).
+    pub slope_deg: f64,
 }
+
+/// Width of the band of friction coefficient around tan(slope) in which a
+/// running robot's climb speed goes from full uphill to full downhill.
+const SLOPE_BAND: f64 = 0.01;
 
 #[derive(Debug, Clone, Copy)]
 struct Recording {
@@ -120,7 +126,8 @@ pub struct RobotTwin {
     applied_effort: f64,
     commanded_effort: f64,
     trial_factor: f64,
-    was_busy: bool,
+    trial_drawn: bool,
+    slope_progress: f64,
     standing: bool,
     flexure: Flexure,
     gyro_bias: f64,
@@ -153,7 +160,8 @@ impl RobotTwin {
             applied_effort: 0.0,
             commanded_effort: 0.0,
             trial_factor: 1.0,
-            was_busy: false,
+            trial_drawn: false,
+            slope_progress: 0.0,
             standing: true,
             flexure: Flexure::default(),
             gyro_bias: 0.0,
@@ -260,9 +268,26 @@ impl RobotTwin {
         self.flash.len()
     }
 
-    /// Put the robot somewhere (held in the air, on the ground).
+    /// Put the robot somewhere (held in the air, on the ground, on a slope).
+    /// Placing it anew zeroes its progress along the slope.
     pub fn set_environment(&mut self, environment: Environment) {
         self.environment = environment;
+        self.slope_progress = 0.0;
+    }
+
+    /// The environment it is in.
+    pub fn environment(&self) -> Environment {
+        self.environment
+    }
+
+    /// Distance moved up the slope since it was placed, m (negative: slid).
+    pub fn slope_progress(&self) -> f64 {
+        self.slope_progress
+    }
+
+    /// This robot's friction coefficient at `leg_hz`, with its trial's draw.
+    pub fn effective_mu(&self, leg_hz: f64) -> f64 {
+        self.config.ground.mu(leg_hz) * self.trial_factor
     }
 
     /// The leg gains last set.
@@ -336,7 +361,13 @@ impl RobotTwin {
                 text.truncate(rig_wire::payload::MAX_DATA);
                 self.replies.push_back(Payload::new(payload.command, text));
             }
-            HostCommand::SetTailQueue(q) => self.tail.push(&q.0),
+            HostCommand::SetTailQueue(q) => {
+                self.tail.push(&q.0);
+                if !self.tail.busy() {
+                    // A flush idles the tail motor at once.
+                    self.commanded_effort = 0.0;
+                }
+            }
             HostCommand::SetTailGains(g) => {
                 self.tail.set_gains(g.0);
                 echo(self);
@@ -366,12 +397,12 @@ impl RobotTwin {
                 data,
             ));
         }
-        let busy = self.legs.busy() || self.tail.busy();
-        if busy && !self.was_busy {
-            // A new trial: the floor under the feet is never quite the same.
+        if !self.trial_drawn && (self.legs.busy() || self.tail.busy()) {
+            // A twin is one trial: the floor under the feet is never quite
+            // the same twice, so it is drawn when the robot first moves.
             self.trial_factor = self.config.ground.draw_trial(&mut self.rng);
+            self.trial_drawn = true;
         }
-        self.was_busy = busy;
 
         let p = self.config.params;
         let mu = self.config.ground.mu(self.legs.frequency) * self.trial_factor;
@@ -420,6 +451,7 @@ impl RobotTwin {
             && s.phi_dot == 0.0
             && (!standing || airborne || (s.theta - self.flexure.anchor).abs() < 1e-12);
         if effort == 0.0 && moment == 0.0 && at_rest && self.legs.frequency < 1e-9 {
+            self.climb(mu, airborne, standing);
             return;
         }
         let p = self.config.params;
@@ -446,6 +478,7 @@ impl RobotTwin {
                 &ground,
             );
         }
+        self.climb(mu, airborne, standing);
         let s = self.sim.state();
         let speed = if airborne {
             0.0
@@ -455,6 +488,25 @@ impl RobotTwin {
         self.position[0] += speed * s.theta.cos() * 1e-3;
         self.position[1] += speed * s.theta.sin() * 1e-3;
         self.leg_cycles += self.legs.frequency * 1e-3;
+    }
+
+    /// Progress along the slope: a running robot climbs while its friction
+    /// beats the slope (tan γ < μ), slides back when it does not; a
+    /// standing one holds until the slope beats its standing friction.
+    fn climb(&mut self, mu: f64, airborne: bool, standing: bool) {
+        let slope = self.environment.slope_deg;
+        if airborne || slope == 0.0 {
+            return;
+        }
+        let tan = slope.to_radians().tan();
+        let run = self.config.stride_m * self.legs.frequency;
+        let velocity = if standing {
+            let holds = tan <= self.config.ground.mu_standing * self.trial_factor;
+            if holds { 0.0 } else { -0.05 }
+        } else {
+            run * ((mu - tan) / SLOPE_BAND).clamp(-1.0, 1.0)
+        };
+        self.slope_progress += velocity * 1e-3;
     }
 
     /// The gyro and encoder as the firmware reads them, and its forward-Euler

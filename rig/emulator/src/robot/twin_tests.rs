@@ -110,7 +110,10 @@ fn turn(seed: u64, airborne: bool, degrees: i16) -> RobotTwin {
     let mut c = config();
     c.seed = seed;
     let mut twin = RobotTwin::new(c);
-    twin.set_environment(Environment { airborne });
+    twin.set_environment(Environment {
+        airborne,
+        ..Environment::default()
+    });
     if !airborne {
         twin.handle(
             &rig_wire::commands::SetThrustClosedLoop {
@@ -181,6 +184,38 @@ fn a_turn_too_big_for_the_tail_ends_on_the_stop() {
     run_ms(&mut twin, 330);
     assert!(twin.physics().stop_impacts >= 1);
     assert!(twin.yaw_estimate_deg() - start < 80.0);
+}
+
+#[test]
+fn on_a_slope_it_climbs_below_its_friction_and_slides_above() {
+    let outcome = |slope_deg: f64| {
+        let mut twin = RobotTwin::new(config());
+        twin.set_environment(Environment {
+            slope_deg,
+            ..Environment::default()
+        });
+        twin.handle(
+            &rig_wire::commands::SetThrustClosedLoop {
+                left: 1000,
+                left_ms: 2000,
+                right: 1000,
+                right_ms: 2000,
+                telemetry_samples: 0,
+            }
+            .payload(),
+        );
+        run_ms(&mut twin, 2000);
+        (
+            twin.slope_progress(),
+            twin.effective_mu(10.0).atan().to_degrees(),
+        )
+    };
+    let (_, limit) = outcome(1.0);
+    assert!(
+        outcome(limit - 2.0).0 > 0.05,
+        "climbs below tan⁻¹ μ = {limit}°"
+    );
+    assert!(outcome(limit + 2.0).0 < -0.05, "slides above it");
 }
 
 #[test]

@@ -1,0 +1,75 @@
+//! Benchmark of the paper campaign on the emulated station in virtual time
+//! (issue 5): wall seconds for `rig run protocols/paper.toml`, trials per
+//! wall second, and robot-seconds (the run's virtual clock, from its
+//! journal) per wall second. `cargo bench --bench campaign`; a plain
+//! `cargo test --benches` runs it once as a smoke test.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+fn main() {
+    let full = std::env::args().any(|a| a == "--bench");
+    let repeats = if full { 5 } else { 1 };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::env::temp_dir().join(format!("rig-bench-campaign-{}", std::process::id()));
+    let mut walls = Vec::new();
+    let (mut trials, mut robot_s) = (0usize, 0.0f64);
+    for _ in 0..repeats {
+        let _ = std::fs::remove_dir_all(&out);
+        let start = Instant::now();
+        let status = Command::new(env!("CARGO_BIN_EXE_rig"))
+            .args(["run", "protocols/paper.toml", "--quiet", "--out"])
+            .arg(&out)
+            .current_dir(root)
+            .output()
+            .expect("rig runs");
+        walls.push(start.elapsed().as_secs_f64());
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        let dir = std::fs::read_dir(&out)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path();
+        let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
+        trials = journal
+            .lines()
+            .filter(|l| l.contains("\"trial_done\""))
+            .count();
+        robot_s = journal
+            .lines()
+            .filter(|l| l.contains("\"run_finished\""))
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter_map(|v| v["elapsed_s"].as_f64())
+            .next()
+            .unwrap_or(0.0);
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    walls.sort_by(f64::total_cmp);
+    let median = walls[walls.len() / 2];
+    println!(
+        "paper campaign on the emulated station, virtual time ({} runs of the release binary)",
+        walls.len()
+    );
+    println!(
+        "wall time: median {median:.2} s (fastest {:.2}, slowest {:.2}); target under 60 s",
+        walls[0],
+        walls[walls.len() - 1]
+    );
+    println!(
+        "{trials} trials and a 200-reading dyno sweep: {:.1} trials per wall second",
+        trials as f64 / median
+    );
+    println!(
+        "{robot_s:.0} robot-seconds: {:.0} robot-seconds per wall second",
+        robot_s / median
+    );
+    if !full {
+        println!("(one run: a smoke test; `cargo bench --bench campaign` measures)");
+    }
+}

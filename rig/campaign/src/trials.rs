@@ -1,0 +1,308 @@
+//! The bench a campaign runs on, and one trial on it: connecting the robot
+//! (a fresh firmware twin per trial on the emulated station, so a trial is
+//! the same whenever it runs; the lab's radio once for the whole run),
+//! the operator's hands (the twin's environment, or a person at the console),
+//! and the command sequence of a robot trial and of a slope bisection.
+
+use crate::operator::{Console, Operator};
+use crate::protocols::slope::{Bisection, Outcome, SlopeFriction};
+use crate::protocols::{Gains, RobotTrial};
+use crate::runner::RunError;
+use crate::station::{RobotLocation, RobotRole, Station};
+use rig_devices::transport::{BoxedStream, open_serial};
+use rig_devices::{ImageprocRobot, ReadbackProgress, Robot, RobotError, RobotLink};
+use rig_emulator::serve::SharedTwin;
+use rig_emulator::{Environment, RobotTwin, ServeOptions, TwinConfig, serve_robot};
+use rig_wire::commands::{SetPidGains, SetSteeringGains, TailSegment};
+use rig_wire::{Layout, Sample};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// A robot driver over whatever stream the station gives.
+pub type StationRobot = ImageprocRobot<BoxedStream>;
+
+/// The robot for one trial, and the twin behind it when emulated.
+pub struct TrialRobot {
+    /// The driver.
+    pub robot: StationRobot,
+    /// The twin, on the emulated station.
+    pub twin: Option<SharedTwin>,
+}
+
+/// A step of the operator's, as the protocols need them.
+pub enum Hands {
+    /// The twin's environment stands in for the operator.
+    Twin(SharedTwin),
+    /// A person at the console.
+    Console(Console),
+}
+
+/// Mix a campaign seed with a protocol and trial number (SplitMix64), so
+/// every trial has its own reproducible seed.
+pub fn trial_seed(seed: u64, protocol: usize, trial: usize) -> u64 {
+    let mut z =
+        seed ^ ((protocol as u64) << 40) ^ (trial as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The station's devices for the run.
+pub struct Bench<'a> {
+    station: &'a Station,
+    serial_robot: Option<StationRobot>,
+}
+
+fn link(role: &RobotRole) -> RobotLink {
+    let mut link = RobotLink::new(role.address, role.layout.clone());
+    link.api_mode = role.api_mode;
+    link
+}
+
+impl<'a> Bench<'a> {
+    /// The devices of `station`, not yet connected.
+    pub fn new(station: &'a Station) -> Self {
+        Bench {
+            station,
+            serial_robot: None,
+        }
+    }
+
+    fn role(&self) -> Result<&'a RobotRole, RunError> {
+        self.station.robot.as_ref().ok_or_else(|| {
+            RunError::Station(format!(
+                "station {} ({}) has no [robot], which this protocol needs",
+                self.station.name,
+                self.station.source.display()
+            ))
+        })
+    }
+
+    /// The robot for a trial with seed `seed`.
+    pub async fn robot(&mut self, seed: u64) -> Result<TrialRobot, RunError> {
+        let role = self.role()?;
+        match &role.location {
+            RobotLocation::Emulated { seed: own, faults } => {
+                let mut config = TwinConfig::new(role.robot.params, role.layout.clone());
+                config.address = role.address;
+                config.seed = own ^ seed;
+                let twin = Arc::new(Mutex::new(RobotTwin::new(config)));
+                let (host, radio) = tokio::io::duplex(1 << 16);
+                let options = ServeOptions {
+                    api_mode: role.api_mode,
+                    pace_baud: None,
+                    faults: *faults,
+                };
+                tokio::spawn(serve_robot(radio, twin.clone(), options));
+                Ok(TrialRobot {
+                    robot: ImageprocRobot::new(Box::new(host), link(role)),
+                    twin: Some(twin),
+                })
+            }
+            RobotLocation::Serial(port) => {
+                let robot = match self.serial_robot.take() {
+                    Some(r) => r,
+                    None => {
+                        let stream: BoxedStream = Box::new(open_serial(&port.port, port.baud)?);
+                        ImageprocRobot::new(stream, link(role))
+                    }
+                };
+                Ok(TrialRobot { robot, twin: None })
+            }
+        }
+    }
+
+    /// Hand a serial robot back for the next trial.
+    pub fn give_back(&mut self, robot: TrialRobot) {
+        if robot.twin.is_none() {
+            self.serial_robot = Some(robot.robot);
+        }
+    }
+
+    /// The hands for a trial on `robot`.
+    pub fn hands(&self, robot: &TrialRobot) -> Hands {
+        match &robot.twin {
+            Some(t) => Hands::Twin(t.clone()),
+            None => Hands::Console(Console::default()),
+        }
+    }
+}
+
+/// Errors of a trial, before the runner names the protocol.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The robot failed.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// The operator could not be asked.
+    #[error("operator: {0}")]
+    Operator(#[from] std::io::Error),
+}
+
+impl Hands {
+    fn set_environment(&mut self, change: impl FnOnce(&mut Environment)) {
+        if let Hands::Twin(t) = self {
+            let mut twin = t.lock().expect("twin lock");
+            let mut env = twin.environment();
+            change(&mut env);
+            twin.set_environment(env);
+        }
+    }
+
+    /// Hold the robot off the ground, or put it down.
+    pub async fn hold_in_air(&mut self, airborne: bool) -> Result<(), TrialError> {
+        match self {
+            Hands::Twin(_) => {
+                self.set_environment(|e| e.airborne = airborne);
+                Ok(())
+            }
+            Hands::Console(c) => {
+                let action = if airborne {
+                    "Hold the robot in the air by its body, legs free, tail clear of your hand."
+                } else {
+                    "Put the robot back on the floor."
+                };
+                Ok(c.instruct(action).await?)
+            }
+        }
+    }
+
+    /// Set the slope stage and place the robot on it, facing uphill.
+    pub async fn set_slope(&mut self, degrees: f64) -> Result<(), TrialError> {
+        match self {
+            Hands::Twin(_) => {
+                self.set_environment(|e| e.slope_deg = degrees);
+                Ok(())
+            }
+            Hands::Console(c) => Ok(c
+                .instruct(&format!(
+                    "Set the slope to {degrees:.2}° and place the robot at the mark, facing uphill."
+                ))
+                .await?),
+        }
+    }
+
+    /// What the robot did on the slope.
+    pub async fn slope_outcome(&mut self) -> Result<Outcome, TrialError> {
+        match self {
+            Hands::Twin(t) => {
+                let progress = t.lock().expect("twin lock").slope_progress();
+                // A centimetre either way is movement an operator would see.
+                Ok(if progress > 0.01 {
+                    Outcome::Climbed
+                } else if progress < -0.01 {
+                    Outcome::Slid
+                } else {
+                    Outcome::Held
+                })
+            }
+            Hands::Console(c) => {
+                let answer = c
+                    .ask(
+                        "Did the robot climb, hold its place, or slide down?",
+                        &Outcome::ANSWERS,
+                    )
+                    .await?;
+                Ok(Outcome::from_answer(&answer).expect("the console only takes valid answers"))
+            }
+        }
+    }
+}
+
+/// Set every gain of `gains`.
+async fn set_gains<R: Robot + Send>(robot: &mut R, gains: &Gains) -> Result<(), RobotError> {
+    robot
+        .set_pid_gains(SetPidGains {
+            left: gains.legs,
+            right: gains.legs,
+        })
+        .await?;
+    robot
+        .set_steering_gains(SetSteeringGains {
+            gains: gains.steering,
+            mode: 1,
+        })
+        .await?;
+    robot.set_tail_gains(gains.tail).await
+}
+
+/// One robot trial: gains, the operator's part, the tail parked, flash
+/// erased, telemetry and the queues started together, the run, the
+/// read-back, and the robot stopped. Returns the telemetry.
+pub async fn robot_trial<R: Robot + Send>(
+    robot: &mut R,
+    hands: &mut Hands,
+    gains: &Gains,
+    trial: &RobotTrial,
+    progress: &mut (dyn FnMut(ReadbackProgress) + Send),
+) -> Result<Vec<Sample>, TrialError> {
+    set_gains(robot, gains).await?;
+    if trial.airborne {
+        hands.hold_in_air(true).await?;
+    }
+    if let Some((angle, time)) = trial.reset_tail {
+        robot
+            .set_tail_queue(&[TailSegment::hold(angle as f32, time.as_millis() as u32)])
+            .await?;
+        tokio::time::sleep(time).await;
+    }
+    robot.erase(trial.samples).await?;
+    robot.start_telemetry(trial.samples).await?;
+    robot.set_tail_queue(&trial.tail).await?;
+    if !trial.moves.is_empty() {
+        robot.set_move_queue(&trial.moves).await?;
+    }
+    // Telemetry runs past the queues by its own margin.
+    let recording = Duration::from_secs_f64(f64::from(trial.samples) / 150.0);
+    tokio::time::sleep(recording.max(trial.duration) + Duration::from_millis(50)).await;
+    let samples = robot.read_back(trial.samples, progress).await?;
+    robot.stop().await?;
+    if trial.airborne {
+        hands.hold_in_air(false).await?;
+    }
+    Ok(samples)
+}
+
+/// One bisection of the slope at `leg_hz`: returns it, with every step.
+pub async fn slope_trial<R: Robot + Send>(
+    robot: &mut R,
+    hands: &mut Hands,
+    protocol: &SlopeFriction,
+    leg_hz: f64,
+) -> Result<Bisection, TrialError> {
+    let mut bisection = Bisection::new(protocol.max_angle_deg, protocol.tolerance_deg, leg_hz);
+    let run = Duration::from_secs_f64(protocol.run_s);
+    while let Some(angle) = bisection.next_angle() {
+        hands.set_slope(angle).await?;
+        if leg_hz > 0.0 {
+            robot.set_thrust_closed_loop(leg_hz, run, 0).await?;
+        }
+        tokio::time::sleep(run + Duration::from_millis(200)).await;
+        let outcome = hands.slope_outcome().await?;
+        robot.stop().await?;
+        bisection.record(angle, outcome);
+    }
+    hands.set_slope(0.0).await?;
+    Ok(bisection)
+}
+
+/// Raw telemetry as CSV, with each field's unit in the header.
+pub fn telemetry_csv(layout: &Layout, samples: &[Sample]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let header: Vec<String> = layout
+        .fields
+        .iter()
+        .map(|f| {
+            if f.unit.is_empty() {
+                f.name.clone()
+            } else {
+                format!("{} ({})", f.name, f.unit)
+            }
+        })
+        .collect();
+    let _ = w.write_record(&header);
+    for s in samples {
+        let _ = w.write_record(s.values.iter().map(|v| format!("{v}")));
+    }
+    w.into_inner().unwrap_or_default()
+}

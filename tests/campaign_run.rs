@@ -1,0 +1,285 @@
+//! `rig run` end to end (issue 5): the paper campaign on the emulated
+//! station gives results of the paper's size; a run killed mid-battery and
+//! resumed loses and repeats nothing and ends equal to an uninterrupted run;
+//! Ctrl-C mid-trial stops the robot first.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn rig() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rig"));
+    c.current_dir(ROOT);
+    c
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rig-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn only_dir(out: &Path) -> PathBuf {
+    let dirs: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs[0].clone()
+}
+
+fn journal(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("journal.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+/// Mean result of a protocol's trials matching `keep`.
+fn mean(events: &[Value], protocol: &str, keep: impl Fn(&Value) -> bool) -> (f64, usize) {
+    let v: Vec<f64> = events
+        .iter()
+        .filter(|e| e["event"] == "trial_done" && e["protocol"] == protocol && keep(e))
+        .map(|e| e["result"].as_f64().unwrap())
+        .collect();
+    (v.iter().sum::<f64>() / v.len() as f64, v.len())
+}
+
+#[test]
+fn the_paper_campaign_gives_results_of_the_papers_size() {
+    let out = scratch("paper");
+    let run = rig()
+        .args([
+            "run",
+            "protocols/paper.toml",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("run directory: "), "{stdout}");
+    let dir = only_dir(&out);
+    let events = journal(&dir);
+    let at = |hz: f64| mean(&events, "open-loop", |e| e["leg_hz"].as_f64() == Some(hz));
+    let (standing, n) = at(0.0);
+    assert_eq!(n, 10);
+    let (slow, _) = at(3.3);
+    let (ten, _) = at(10.0);
+    let (fastest, _) = at(13.3);
+    // Rising from about 300 °/s standing to about 400 °/s at 10 Hz, then level.
+    assert!((250.0..=350.0).contains(&standing), "0 Hz: {standing}");
+    assert!(slow > standing && ten > slow, "{standing} {slow} {ten}");
+    assert!((350.0..=460.0).contains(&ten), "10 Hz: {ten}");
+    assert!(
+        (fastest - ten).abs() / ten < 0.05,
+        "levels off: {ten} vs {fastest}"
+    );
+    // Closed loop: a few degrees at 30° and 60°, clearly worse at 90°,
+    // where trials hit the stop.
+    let rms = |deg: f64| {
+        let v: Vec<f64> = events
+            .iter()
+            .filter(|e| {
+                e["event"] == "trial_done"
+                    && e["protocol"] == "closed-loop"
+                    && e["command_deg"].as_f64() == Some(deg)
+            })
+            .map(|e| e["result"].as_f64().unwrap())
+            .collect();
+        assert_eq!(v.len(), 10);
+        (v.iter().map(|x| x * x).sum::<f64>() / 10.0).sqrt()
+    };
+    let (r30, r60, r90) = (rms(30.0), rms(60.0), rms(90.0));
+    assert!(r30 < 6.0 && r60 < 6.0, "RMS {r30} at 30°, {r60} at 60°");
+    assert!(r90 > 2.0 * r30.max(r60), "RMS {r90} at 90°");
+    let hits = events
+        .iter()
+        .filter(|e| {
+            e["protocol"] == "closed-loop"
+                && e["command_deg"].as_f64() == Some(90.0)
+                && e["hit_stop"] == true
+        })
+        .count();
+    assert!(hits > 0, "some 90° trials hit the tail stop");
+    // Every trial has its telemetry with units in the header, and a row.
+    let trial = std::fs::read_to_string(dir.join("open-loop/trial-0000.csv")).unwrap();
+    assert!(trial.lines().next().unwrap().contains("gyroZ (deg/s)"));
+    let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    assert_eq!(results.lines().count(), 1 + 24 + 10 + 80 + 30 + 5);
+    // Provenance: version, seed, station, the devices' identities.
+    let start = &events[0];
+    assert_eq!(start["event"], "run_started");
+    assert_eq!(start["seed"], 2013);
+    assert!(start["rig_version"].is_string() && start["station"] == "emulated");
+    assert!(
+        events
+            .iter()
+            .any(|e| e["event"] == "device" && e["id"].as_str().unwrap().contains("TAYLRoACH"))
+    );
+    std::fs::remove_dir_all(out).ok();
+}
+
+const BATTERY: &str = "name = \"kill-test\"\nseed = 9\n[[protocol]]\nkind = \"open-loop-battery\"\nname = \"open-loop\"\nleg_hz = [0, 5, 10, 13.3]\ntrials = 10\n";
+
+fn trial_indices(events: &[Value]) -> Vec<u64> {
+    let mut t: Vec<u64> = events
+        .iter()
+        .filter(|e| e["event"] == "trial_done")
+        .map(|e| e["trial"].as_u64().unwrap())
+        .collect();
+    t.sort();
+    t
+}
+
+#[test]
+fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
+    let out = scratch("kill");
+    let campaign = out.join("battery.toml");
+    std::fs::write(&campaign, BATTERY).unwrap();
+    let runs = out.join("runs");
+    let mut child = rig()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            runs.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it (SIGKILL) once a few trials are in the journal.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let dir = loop {
+        assert!(Instant::now() < deadline, "the run never got going");
+        if let Ok(mut entries) = std::fs::read_dir(&runs)
+            && let Some(Ok(entry)) = entries.next()
+            && trial_indices(&journal(&entry.path())).len() >= 5
+        {
+            break entry.path();
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = trial_indices(&journal(&dir));
+    assert!(
+        before.len() < 40,
+        "killed mid-battery: {} trials done",
+        before.len()
+    );
+
+    let resumed = rig()
+        .args(["run", "--resume", dir.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        resumed.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let after = trial_indices(&journal(&dir));
+    assert_eq!(
+        after,
+        (0..40).collect::<Vec<u64>>(),
+        "every trial once, none twice"
+    );
+
+    let whole = out.join("whole");
+    let uninterrupted = rig()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            whole.to_str().unwrap(),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(uninterrupted.status.code(), Some(0));
+    let a = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let b = std::fs::read_to_string(only_dir(&whole).join("results.csv")).unwrap();
+    assert_eq!(a, b, "resumed results equal an uninterrupted run's");
+    std::fs::remove_dir_all(out).ok();
+}
+
+#[test]
+fn ctrl_c_mid_trial_stops_the_robot_first() {
+    let out = scratch("sigint");
+    let station = out.join("station.toml");
+    std::fs::write(
+        &station,
+        format!("name = \"wall\"\nclock = \"wall\"\n[robot]\nkind = \"emulated\"\nrobot = \"{ROOT}/fixtures/robots/taylroach.toml\"\n"),
+    )
+    .unwrap();
+    let campaign = out.join("turn.toml");
+    std::fs::write(&campaign, "name = \"turn\"\n[[protocol]]\nkind = \"closed-loop-battery\"\ncommands_deg = [30]\ntrials = 1\nrun_s = 3.0\n").unwrap();
+    let runs = out.join("runs");
+    let child = rig()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--station",
+            station.to_str().unwrap(),
+            "--out",
+            runs.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the robot is running its trial (the tail is parked in
+    // 0.8 s, then the legs run for 3 s), then interrupt.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        assert!(Instant::now() < deadline, "the trial never started");
+        if let Ok(mut entries) = std::fs::read_dir(&runs)
+            && let Some(Ok(entry)) = entries.next()
+            && journal(&entry.path())
+                .iter()
+                .any(|e| e["event"] == "device")
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("interrupted during turn")
+            || stderr.contains("interrupted during closed-loop"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("sent stop to robot 0x2052; its motors are off"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("rig run --resume"), "{stderr}");
+    let events = journal(&only_dir(&runs));
+    let stop = events
+        .iter()
+        .find(|e| e["event"] == "interrupted")
+        .expect("the journal says so");
+    assert_eq!(stop["robot_stopped"], true);
+    assert_eq!(stop["motors_off"], true);
+    std::fs::remove_dir_all(out).ok();
+}
