@@ -5,12 +5,16 @@
 //! - [`motor_fit`]: the piecewise-linear torque–speed fit of a dynamometer
 //!   sweep (the paper's Fig. 5), with residuals and confidence intervals.
 //! - [`sweep`]: a sweep's readings from the run store, averaged per point.
+//! - [`predict`]: the model's predictions for a run and its section III figures.
 //! - [`results`]: a run's results.csv summarised per condition.
+//! - [`stats`]: descriptive statistics, t-tests, confidence intervals, Holm.
 //! - [`trials`]: what a trial's telemetry measures (yaw rate over the
 //!   actuation, heading error, tail step response): the campaign's evaluator.
 
 pub mod motor_fit;
+pub mod predict;
 pub mod results;
+pub mod stats;
 pub mod sweep;
 pub mod trials;
 

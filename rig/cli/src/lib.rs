@@ -29,6 +29,8 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Check a campaign or station file without running it.
     Check(run_cmd::CheckArgs),
+    /// Write the lab report of a run directory (report.md, report.html).
+    Report(run_cmd::ReportArgs),
     /// Serve an emulated device that speaks the real one's bytes.
     #[command(subcommand)]
     Emulate(emulate_cmd::EmulateCommand),
@@ -54,6 +56,7 @@ pub fn main() -> ExitCode {
         Command::Emulate(cmd) => emulate_cmd::run(cmd),
         Command::Run(args) => run_cmd::run(args),
         Command::Check(args) => run_cmd::check(args),
+        Command::Report(args) => run_cmd::report(args),
     };
     match result {
         Ok(code) => code,

@@ -43,6 +43,22 @@ pub struct RunArgs {
     quiet: bool,
 }
 
+/// Options of `rig report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A run directory made by `rig run`.
+    dir: PathBuf,
+}
+
+/// (Re)write a run's report and everything its data supports.
+pub fn report(args: ReportArgs) -> Result<ExitCode> {
+    let artifacts = rig_report::finish_run(&args.dir)?;
+    for a in &artifacts {
+        println!("{}: {}", a.path.display(), a.summary);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Options of `rig check`.
 #[derive(Debug, Args)]
 pub struct CheckArgs {

@@ -3,8 +3,14 @@
 //! asks `analysis` for the numbers, and writes the results beside the data.
 //!
 //! - [`motor`]: a dyno sweep's fitted motor file and its Fig. 5 data.
+//! - [`lab`]: the lab report (Markdown, HTML, SVG figures, CSV tables).
+//! - [`paper`]: the paper's published numbers and the verdicts on them.
 
+pub mod doc;
+pub mod lab;
 pub mod motor;
+pub mod paper;
+pub mod svg;
 
 use std::path::{Path, PathBuf};
 
@@ -61,5 +67,6 @@ pub fn finish_run(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
             artifacts.extend(motor::write_fit(dir, protocol, device)?);
         }
     }
+    artifacts.extend(lab::write_report(dir)?);
     Ok(artifacts)
 }
