@@ -34,6 +34,10 @@ pub trait Observer: Send {
     fn step(&mut self, name: &str, index: usize, total: usize, what: &str);
     /// A protocol ended.
     fn protocol_finished(&mut self, name: &str, ok: bool);
+    /// The run's directory exists (first thing a run does).
+    fn run_dir(&mut self, _dir: &Path) {}
+    /// A trial finished with this result.
+    fn trial_done(&mut self, _protocol: &str, _trial: usize, _result: f64, _unit: &str) {}
 }
 
 /// An observer that ignores everything.
@@ -419,6 +423,8 @@ async fn run_battery(
                    "hit_stop": result.hit_stop, "extra": extra, "seed": seed, "file": file,
                    "samples": samples.len()}),
         )?;
+        cx.observer
+            .trial_done(&battery.name, trial.index, result.value, &result.unit);
         cx.bench.give_back(robot);
         ran += 1;
     }
@@ -700,6 +706,7 @@ pub async fn run_campaign(
         }
     };
     let dir = store.dir().to_path_buf();
+    observer.run_dir(&dir);
     if options.resume.is_none() {
         store
             .write_atomic("campaign.toml", campaign.text.as_bytes())

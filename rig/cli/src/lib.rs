@@ -3,6 +3,7 @@
 //! messages and the exit codes of DESIGN.md (0 all passed, 1 a campaign ran
 //! but something fell outside its limits, 2 usage or runtime error).
 
+mod daemon_cmd;
 mod emulate_cmd;
 mod model_cmd;
 mod run_cmd;
@@ -31,6 +32,16 @@ enum Command {
     Check(run_cmd::CheckArgs),
     /// Write the lab report of a run directory (report.md, report.html).
     Report(run_cmd::ReportArgs),
+    /// Queue campaigns behind a local HTTP API.
+    Daemon(daemon_cmd::DaemonArgs),
+    /// Submit a campaign to the daemon.
+    Submit(daemon_cmd::SubmitArgs),
+    /// Show the daemon's campaigns, or one.
+    Status(daemon_cmd::JobArgs),
+    /// Cancel a campaign (the robot is stopped first).
+    Cancel(daemon_cmd::JobArgs),
+    /// Follow a campaign's progress in the terminal.
+    Watch(daemon_cmd::JobArgs),
     /// Serve an emulated device that speaks the real one's bytes.
     #[command(subcommand)]
     Emulate(emulate_cmd::EmulateCommand),
@@ -57,6 +68,11 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args),
         Command::Check(args) => run_cmd::check(args),
         Command::Report(args) => run_cmd::report(args),
+        Command::Daemon(args) => daemon_cmd::daemon(args),
+        Command::Submit(args) => daemon_cmd::submit(args),
+        Command::Status(args) => daemon_cmd::status(args),
+        Command::Cancel(args) => daemon_cmd::cancel(args),
+        Command::Watch(args) => daemon_cmd::watch(args),
     };
     match result {
         Ok(code) => code,

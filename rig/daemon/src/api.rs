@@ -1,0 +1,408 @@
+//! The daemon's HTTP+JSON API (axum on tokio): submit a campaign (a path or
+//! a TOML body, with an optional station), list and show campaigns, cancel
+//! one, fetch its report, and follow its progress as server-sent events.
+//! Loopback by default; any other address needs a token that every request
+//! must carry. Bodies are size-limited, submitted paths must stay inside the
+//! allowed directories, and every bad request gets a 4xx JSON error.
+
+use crate::jobs::{self, Inner, Job, Shared, State};
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{DefaultBodyLimit, Path as UrlPath, Query, Request, State as AppState};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use rig_campaign::store::utc_iso;
+use rig_campaign::{load_campaign, load_station};
+use serde::Deserialize;
+use serde_json::json;
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime};
+
+/// Largest request body, bytes.
+pub const BODY_LIMIT: usize = 256 * 1024;
+
+/// How to run the daemon.
+#[derive(Debug, Clone)]
+pub struct DaemonConfig {
+    /// Address to listen on.
+    pub listen: SocketAddr,
+    /// Runs directory (the queue lives in `daemon/` inside it).
+    pub runs: PathBuf,
+    /// Token every request must carry (`Authorization: Bearer …`).
+    pub token: Option<String>,
+    /// Directories submitted paths must stay inside.
+    pub allowed: Vec<PathBuf>,
+    /// What relative paths (and the default station) are relative to.
+    pub base: PathBuf,
+}
+
+#[derive(Clone)]
+struct App {
+    shared: Shared,
+    token: Option<Arc<str>>,
+    allowed: Arc<Vec<PathBuf>>,
+    base: Arc<PathBuf>,
+}
+
+fn error(status: StatusCode, message: impl Into<String>) -> Response {
+    (status, Json(json!({"error": message.into()}))).into_response()
+}
+
+async fn auth(AppState(app): AppState<App>, request: Request, next: Next) -> Response {
+    if let Some(token) = &app.token {
+        let given = request
+            .headers()
+            .get(header::AUTHORIZATION)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.strip_prefix("Bearer "));
+        if given != Some(token.as_ref()) {
+            return error(
+                StatusCode::UNAUTHORIZED,
+                "this daemon needs a token: send Authorization: Bearer <token>",
+            );
+        }
+    }
+    next.run(request).await
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Submit {
+    campaign: Option<String>,
+    campaign_toml: Option<String>,
+    station: Option<String>,
+}
+
+impl App {
+    /// `path` resolved and checked to be inside an allowed directory.
+    fn allowed_path(&self, path: &str) -> Result<PathBuf, Response> {
+        let joined = if Path::new(path).is_absolute() {
+            PathBuf::from(path)
+        } else {
+            self.base.join(path)
+        };
+        let real = joined.canonicalize().map_err(|e| {
+            error(
+                StatusCode::BAD_REQUEST,
+                format!("{path}: {}", e.to_string().to_lowercase()),
+            )
+        })?;
+        if self.allowed.iter().any(|root| real.starts_with(root)) {
+            Ok(real)
+        } else {
+            Err(error(
+                StatusCode::FORBIDDEN,
+                format!("{path}: outside the directories this daemon may read"),
+            ))
+        }
+    }
+}
+
+async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection>) -> Response {
+    let body = match body {
+        Ok(b) => b,
+        Err(e) => return error(e.status(), format!("request body: {}", e.body_text())),
+    };
+    let request: Submit = match serde_json::from_slice(&body) {
+        Ok(r) => r,
+        Err(e) => {
+            return error(
+                StatusCode::BAD_REQUEST,
+                format!(
+                    "request body is not a submission ({e}): send {{\"campaign\": \"protocols/x.toml\"}} or {{\"campaign_toml\": \"...\"}}, with an optional \"station\""
+                ),
+            );
+        }
+    };
+    let (id, seq, dir) = app.shared.lock().expect("daemon lock").new_id();
+    let campaign_file = match (&request.campaign, &request.campaign_toml) {
+        (Some(path), None) => match app.allowed_path(path) {
+            Ok(p) => p,
+            Err(r) => return r,
+        },
+        (None, Some(text)) => {
+            let path = dir.join("campaign.toml");
+            if let Err(e) = rig_campaign::store::write_atomic(&path, text.as_bytes()) {
+                return error(StatusCode::INSUFFICIENT_STORAGE, e.to_string());
+            }
+            path
+        }
+        _ => {
+            return error(
+                StatusCode::BAD_REQUEST,
+                "give exactly one of \"campaign\" (a path) and \"campaign_toml\" (the file's text)",
+            );
+        }
+    };
+    let campaign = match load_campaign(&campaign_file) {
+        Ok(c) => c,
+        Err(e) => return error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
+    };
+    let station_file = match (&request.station, &campaign.station) {
+        (Some(path), _) => match app.allowed_path(path) {
+            Ok(p) => p,
+            Err(r) => return r,
+        },
+        (None, Some(own)) => own.clone(),
+        (None, None) => app.base.join(rig_campaign::station::DEFAULT_STATION),
+    };
+    let station = match load_station(&station_file) {
+        Ok(s) => s,
+        Err(e) => return error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
+    };
+    for p in &campaign.protocols {
+        let missing = if p.spec.needs_robot() {
+            station.robot.is_none()
+        } else {
+            station.dynamometer.is_none()
+        };
+        if missing {
+            return error(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                format!(
+                    "protocol {} needs a device that station {} does not have",
+                    p.name, station.name
+                ),
+            );
+        }
+    }
+    let job = Job {
+        id,
+        seq,
+        state: State::Queued,
+        campaign_file,
+        station_file,
+        campaign: campaign.name.clone(),
+        devices: jobs::devices(&station),
+        submitted_utc: utc_iso(SystemTime::now()),
+        started_utc: None,
+        finished_utc: None,
+        run_dir: None,
+        progress: None,
+        message: None,
+    };
+    let job = jobs::submit(&app.shared, job);
+    (StatusCode::CREATED, Json(job)).into_response()
+}
+
+async fn list(AppState(app): AppState<App>) -> Response {
+    let s = app.shared.lock().expect("daemon lock");
+    let mut jobs: Vec<&Job> = s.jobs.values().collect();
+    jobs.sort_by_key(|j| j.seq);
+    Json(json!({"campaigns": jobs})).into_response()
+}
+
+fn find(app: &App, id: &str) -> Result<Job, Response> {
+    app.shared
+        .lock()
+        .expect("daemon lock")
+        .jobs
+        .get(id)
+        .cloned()
+        .ok_or_else(|| {
+            error(
+                StatusCode::NOT_FOUND,
+                format!("no campaign {id:?}: GET /campaigns lists them"),
+            )
+        })
+}
+
+async fn show(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> Response {
+    match find(&app, &id) {
+        Ok(job) => Json(job).into_response(),
+        Err(r) => r,
+    }
+}
+
+async fn cancel(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> Response {
+    let state = app.shared.lock().expect("daemon lock").cancel(&id);
+    match state {
+        None => error(StatusCode::NOT_FOUND, format!("no campaign {id:?}")),
+        Some(State::Running) => (StatusCode::ACCEPTED, Json(json!({"id": id, "state": "cancelling", "note": "the robot is stopped and the brake released before it reports cancelled"}))).into_response(),
+        Some(state) => Json(json!({"id": id, "state": state})).into_response(),
+    }
+}
+
+async fn report(
+    AppState(app): AppState<App>,
+    UrlPath(id): UrlPath<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> Response {
+    let job = match find(&app, &id) {
+        Ok(j) => j,
+        Err(r) => return r,
+    };
+    let (file, kind) = match q.get("format").map(String::as_str) {
+        None | Some("md") | Some("markdown") => ("report.md", "text/markdown; charset=utf-8"),
+        Some("html") => ("report.html", "text/html; charset=utf-8"),
+        Some(other) => {
+            return error(
+                StatusCode::BAD_REQUEST,
+                format!("format={other} is unknown: give md or html"),
+            );
+        }
+    };
+    match job
+        .run_dir
+        .map(|d| d.join(file))
+        .and_then(|p| std::fs::read_to_string(p).ok())
+    {
+        Some(text) if job.state == State::Finished => {
+            ([(header::CONTENT_TYPE, kind)], text).into_response()
+        }
+        _ => error(
+            StatusCode::NOT_FOUND,
+            format!("campaign {id} has no report yet (it is {:?})", job.state).to_lowercase(),
+        ),
+    }
+}
+
+async fn events(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> Response {
+    let job = match find(&app, &id) {
+        Ok(j) => j,
+        Err(r) => return r,
+    };
+    let receiver = {
+        let mut s = app.shared.lock().expect("daemon lock");
+        s.streams
+            .entry(id.clone())
+            .or_insert_with(|| tokio::sync::broadcast::channel(256).0)
+            .subscribe()
+    };
+    let first = json!({"event": "state", "job": job}).to_string();
+    let ended = matches!(
+        job.state,
+        State::Finished | State::Failed | State::Cancelled
+    );
+    let stream = futures_util::stream::unfold(
+        (Some(first), receiver, ended),
+        |(first, mut rx, done)| async move {
+            if let Some(f) = first {
+                return Some((
+                    Ok::<_, std::convert::Infallible>(Event::default().data(f)),
+                    (None, rx, done),
+                ));
+            }
+            if done {
+                return None;
+            }
+            loop {
+                match rx.recv().await {
+                    Ok(data) => {
+                        let end = data.contains("\"event\":\"end\"");
+                        return Some((Ok(Event::default().data(data)), (None, rx, end)));
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
+                    Err(_) => return None,
+                }
+            }
+        },
+    );
+    Sse::new(stream)
+        .keep_alive(KeepAlive::new().interval(Duration::from_secs(10)))
+        .into_response()
+}
+
+async fn not_found() -> Response {
+    error(
+        StatusCode::NOT_FOUND,
+        "no such endpoint: see GET /campaigns, POST /campaigns, /campaigns/{id}[/cancel|/report|/events]",
+    )
+}
+
+async fn wrong_method() -> Response {
+    error(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "that method is not allowed here",
+    )
+}
+
+async fn health(_: HeaderMap) -> Response {
+    Json(json!({"ok": true, "version": env!("CARGO_PKG_VERSION")})).into_response()
+}
+
+/// The routes over `shared`.
+fn router(app: App) -> Router {
+    Router::new()
+        .route("/health", get(health))
+        .route("/campaigns", get(list).post(submit))
+        .route("/campaigns/{id}", get(show))
+        .route("/campaigns/{id}/cancel", post(cancel))
+        .route("/campaigns/{id}/report", get(report))
+        .route("/campaigns/{id}/events", get(events))
+        .fallback(not_found)
+        .method_not_allowed_fallback(wrong_method)
+        .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(middleware::from_fn_with_state(app.clone(), auth))
+        .with_state(app)
+}
+
+/// A daemon that could not start or failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// Not on loopback without a token.
+    #[error(
+        "listening on {0} is not loopback: give --token (or RIG_DAEMON_TOKEN) that every request must carry"
+    )]
+    NeedsToken(SocketAddr),
+    /// I/O.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Run the daemon until `shutdown` resolves; then stop running campaigns
+/// safely (resumable) and return.
+pub async fn serve(
+    config: DaemonConfig,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> Result<(), DaemonError> {
+    if !config.listen.ip().is_loopback() && config.token.is_none() {
+        return Err(DaemonError::NeedsToken(config.listen));
+    }
+    let shared: Shared = Arc::new(Mutex::new(Inner::load(&config.runs)?));
+    let recovered = jobs::recover(&shared);
+    let listener = tokio::net::TcpListener::bind(config.listen).await?;
+    let address = listener.local_addr()?;
+    println!("rig daemon: listening on http://{address}");
+    eprintln!(
+        "rig daemon: runs in {}; {} campaigns known{}",
+        config.runs.display(),
+        shared.lock().expect("daemon lock").jobs.len(),
+        if recovered > 0 {
+            format!(", {recovered} to resume")
+        } else {
+            String::new()
+        }
+    );
+    let allowed: Vec<PathBuf> = config
+        .allowed
+        .iter()
+        .filter_map(|p| p.canonicalize().ok())
+        .collect();
+    let app = App {
+        shared: shared.clone(),
+        token: config.token.map(Into::into),
+        allowed: Arc::new(allowed),
+        base: Arc::new(config.base.clone()),
+    };
+    jobs::schedule(&shared);
+    let stopping = shared.clone();
+    axum::serve(listener, router(app))
+        .with_graceful_shutdown(async move {
+            shutdown.await;
+            eprintln!("rig daemon: stopping: running campaigns stop safely and resume on restart");
+            stopping.lock().expect("daemon lock").shut_down();
+            while stopping.lock().expect("daemon lock").running > 0 {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await?;
+    Ok(())
+}

@@ -1,0 +1,450 @@
+//! Jobs: one submitted campaign each, persisted as `<runs>/daemon/jobs/<id>.json`
+//! on every change. A job waits until every device its station names is
+//! free and no earlier job waits for one of them; then it runs on its own
+//! thread, and its progress goes to whoever is watching.
+
+use rig_campaign::runner::{Observer, RunError, RunOptions};
+use rig_campaign::station::{DynoLocation, RobotLocation, Station};
+use rig_campaign::store::{utc_iso, write_atomic};
+use rig_campaign::{load_campaign, load_station, run_campaign};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::SystemTime;
+use tokio::sync::{broadcast, watch};
+
+/// Where a job is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum State {
+    /// Waiting for its devices.
+    Queued,
+    /// Running.
+    Running,
+    /// Ran to the end.
+    Finished,
+    /// Stopped by an error.
+    Failed,
+    /// Cancelled on request (the hardware made safe first).
+    Cancelled,
+}
+
+/// What a running job is doing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Progress {
+    /// The protocol.
+    pub protocol: String,
+    /// Step (trial or point), from 0.
+    pub step: usize,
+    /// Steps in the protocol.
+    pub total: usize,
+    /// The step in words.
+    pub what: String,
+}
+
+/// One submitted campaign.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Its id.
+    pub id: String,
+    /// Submission order.
+    pub seq: u64,
+    /// Where it is.
+    pub state: State,
+    /// The campaign file it runs.
+    pub campaign_file: PathBuf,
+    /// The station file it runs on.
+    pub station_file: PathBuf,
+    /// The campaign's name.
+    pub campaign: String,
+    /// Devices it needs (serial ports, or an emulated station's roles).
+    pub devices: Vec<String>,
+    /// When it was submitted, started, finished (UTC).
+    pub submitted_utc: String,
+    /// When it started.
+    pub started_utc: Option<String>,
+    /// When it ended.
+    pub finished_utc: Option<String>,
+    /// Its run directory, once it has one.
+    pub run_dir: Option<PathBuf>,
+    /// What it is doing.
+    pub progress: Option<Progress>,
+    /// How it ended, or why it failed.
+    pub message: Option<String>,
+}
+
+/// The devices a station's jobs contend for.
+pub fn devices(station: &Station) -> Vec<String> {
+    let mut out = Vec::new();
+    let source = station
+        .source
+        .canonicalize()
+        .unwrap_or_else(|_| station.source.clone());
+    if let Some(r) = &station.robot {
+        out.push(match &r.location {
+            RobotLocation::Serial(p) => format!("serial:{}", p.port),
+            RobotLocation::Emulated { .. } => format!("emulated:{}:robot", source.display()),
+        });
+    }
+    if let Some(d) = &station.dynamometer {
+        out.push(match &d.location {
+            DynoLocation::Serial(p) => format!("serial:{}", p.port),
+            DynoLocation::Emulated { .. } => format!("emulated:{}:dynamometer", source.display()),
+        });
+    }
+    out
+}
+
+/// Everything the daemon knows.
+pub struct Inner {
+    /// Jobs by id.
+    pub jobs: BTreeMap<String, Job>,
+    busy: HashSet<String>,
+    cancels: HashMap<String, watch::Sender<bool>>,
+    /// Progress streams by job.
+    pub streams: HashMap<String, broadcast::Sender<String>>,
+    /// The runs directory.
+    pub runs: PathBuf,
+    next: u64,
+    shutting_down: bool,
+    /// Jobs running now (threads not yet done).
+    pub running: usize,
+}
+
+/// The daemon's shared state.
+pub type Shared = Arc<Mutex<Inner>>;
+
+fn jobs_dir(runs: &Path) -> PathBuf {
+    runs.join("daemon").join("jobs")
+}
+
+impl Inner {
+    /// Load every job under `runs`, as a restart finds them.
+    pub fn load(runs: &Path) -> std::io::Result<Inner> {
+        std::fs::create_dir_all(jobs_dir(runs))?;
+        let mut jobs = BTreeMap::new();
+        for entry in std::fs::read_dir(jobs_dir(runs))? {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == "json")
+                && let Ok(text) = std::fs::read_to_string(&path)
+                && let Ok(job) = serde_json::from_str::<Job>(&text)
+            {
+                jobs.insert(job.id.clone(), job);
+            }
+        }
+        let next = jobs.values().map(|j| j.seq + 1).max().unwrap_or(1);
+        Ok(Inner {
+            jobs,
+            busy: HashSet::new(),
+            cancels: HashMap::new(),
+            streams: HashMap::new(),
+            runs: runs.to_path_buf(),
+            next,
+            shutting_down: false,
+            running: 0,
+        })
+    }
+
+    /// Write a job's file.
+    pub fn persist(&self, id: &str) {
+        if let Some(job) = self.jobs.get(id) {
+            let path = jobs_dir(&self.runs).join(format!("{id}.json"));
+            let _ = write_atomic(
+                &path,
+                serde_json::to_string_pretty(job)
+                    .unwrap_or_default()
+                    .as_bytes(),
+            );
+        }
+    }
+
+    /// A new job's id and the folder for its files.
+    pub fn new_id(&mut self) -> (String, u64, PathBuf) {
+        let seq = self.next;
+        self.next += 1;
+        let id = format!("c{seq:04}");
+        let dir = jobs_dir(&self.runs).join(&id);
+        (id, seq, dir)
+    }
+
+    fn stream(&mut self, id: &str) -> broadcast::Sender<String> {
+        self.streams
+            .entry(id.to_string())
+            .or_insert_with(|| broadcast::channel(256).0)
+            .clone()
+    }
+
+    fn set_state(&mut self, id: &str, state: State, message: Option<String>) {
+        if let Some(job) = self.jobs.get_mut(id) {
+            job.state = state;
+            if message.is_some() {
+                job.message = message;
+            }
+            if matches!(state, State::Finished | State::Failed | State::Cancelled) {
+                job.finished_utc = Some(utc_iso(SystemTime::now()));
+                job.progress = None;
+            }
+            let event = json!({"event": "state", "job": job}).to_string();
+            self.persist(id);
+            let _ = self.stream(id).send(event);
+        }
+    }
+
+    /// Cancel a job: a queued one at once, a running one once its hardware
+    /// is safe. Returns its state after the request, or `None` if unknown.
+    pub fn cancel(&mut self, id: &str) -> Option<State> {
+        let state = self.jobs.get(id)?.state;
+        match state {
+            State::Queued => {
+                self.set_state(
+                    id,
+                    State::Cancelled,
+                    Some("cancelled before it started".into()),
+                );
+                Some(State::Cancelled)
+            }
+            State::Running => {
+                if let Some(c) = self.cancels.get(id) {
+                    let _ = c.send(true);
+                }
+                Some(State::Running)
+            }
+            other => Some(other),
+        }
+    }
+
+    /// Stop every running job for shutdown; they stay resumable.
+    pub fn shut_down(&mut self) {
+        self.shutting_down = true;
+        for c in self.cancels.values() {
+            let _ = c.send(true);
+        }
+    }
+}
+
+/// Submit a job (already validated) and start what can start.
+pub fn submit(shared: &Shared, job: Job) -> Job {
+    {
+        let mut s = shared.lock().expect("daemon lock");
+        let id = job.id.clone();
+        s.jobs.insert(id.clone(), job.clone());
+        s.persist(&id);
+    }
+    schedule(shared);
+    shared.lock().expect("daemon lock").jobs[&job.id].clone()
+}
+
+/// Start every queued job whose devices are free, in submission order; a
+/// job never overtakes an earlier one waiting for the same device.
+pub fn schedule(shared: &Shared) {
+    let mut s = shared.lock().expect("daemon lock");
+    if s.shutting_down {
+        return;
+    }
+    let mut queued: Vec<Job> = s
+        .jobs
+        .values()
+        .filter(|j| j.state == State::Queued)
+        .cloned()
+        .collect();
+    queued.sort_by_key(|j| j.seq);
+    let mut claimed: HashSet<String> = HashSet::new();
+    for job in queued {
+        let free = job
+            .devices
+            .iter()
+            .all(|d| !s.busy.contains(d) && !claimed.contains(d));
+        if !free {
+            claimed.extend(job.devices.iter().cloned());
+            continue;
+        }
+        for d in &job.devices {
+            s.busy.insert(d.clone());
+        }
+        let (tx, rx) = watch::channel(false);
+        s.cancels.insert(job.id.clone(), tx);
+        if let Some(j) = s.jobs.get_mut(&job.id) {
+            j.state = State::Running;
+            j.started_utc
+                .get_or_insert_with(|| utc_iso(SystemTime::now()));
+        }
+        s.persist(&job.id);
+        s.running += 1;
+        let stream = s.stream(&job.id);
+        let _ = stream.send(json!({"event": "state", "job": s.jobs[&job.id]}).to_string());
+        let shared = shared.clone();
+        std::thread::spawn(move || run_job(shared, job, rx, stream));
+    }
+}
+
+/// Reports progress into the job and out to its watchers.
+struct Watchers {
+    shared: Shared,
+    id: String,
+    stream: broadcast::Sender<String>,
+}
+
+impl Observer for Watchers {
+    fn protocol_started(&mut self, name: &str, kind: &str, steps: usize) {
+        let _ = self.stream.send(
+            json!({"event": "protocol", "protocol": name, "kind": kind, "steps": steps})
+                .to_string(),
+        );
+    }
+
+    fn step(&mut self, name: &str, index: usize, total: usize, what: &str) {
+        let progress = Progress {
+            protocol: name.into(),
+            step: index,
+            total,
+            what: what.into(),
+        };
+        let _ = self
+            .stream
+            .send(json!({"event": "step", "progress": progress}).to_string());
+        if let Some(j) = self
+            .shared
+            .lock()
+            .expect("daemon lock")
+            .jobs
+            .get_mut(&self.id)
+        {
+            j.progress = Some(progress);
+        }
+    }
+
+    fn protocol_finished(&mut self, name: &str, ok: bool) {
+        let _ = self
+            .stream
+            .send(json!({"event": "protocol_finished", "protocol": name, "ok": ok}).to_string());
+    }
+
+    fn run_dir(&mut self, dir: &Path) {
+        let mut s = self.shared.lock().expect("daemon lock");
+        if let Some(j) = s.jobs.get_mut(&self.id) {
+            j.run_dir = Some(dir.to_path_buf());
+        }
+        s.persist(&self.id);
+    }
+
+    fn trial_done(&mut self, protocol: &str, trial: usize, result: f64, unit: &str) {
+        let _ = self
+            .stream
+            .send(json!({"event": "trial", "protocol": protocol, "trial": trial, "result": result, "unit": unit}).to_string());
+    }
+}
+
+/// Run one job to its end on this thread.
+fn run_job(
+    shared: Shared,
+    job: Job,
+    cancel: watch::Receiver<bool>,
+    stream: broadcast::Sender<String>,
+) {
+    let loaded = load_campaign(&job.campaign_file)
+        .and_then(|c| load_station(&job.station_file).map(|s| (c, s)))
+        .map_err(|e| e.to_string());
+    let outcome: Result<(PathBuf, String), (State, String)> = match loaded {
+        Err(e) => Err((State::Failed, e)),
+        Ok((campaign, station)) => {
+            let runs = shared.lock().expect("daemon lock").runs.clone();
+            let resume = job
+                .run_dir
+                .clone()
+                .filter(|d| d.join("journal.jsonl").is_file());
+            let options = RunOptions {
+                out_root: runs,
+                seed: None,
+                resume,
+            };
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .start_paused(station.virtual_time())
+                .build();
+            match runtime {
+                Err(e) => Err((State::Failed, e.to_string())),
+                Ok(runtime) => {
+                    let mut watchers = Watchers {
+                        shared: shared.clone(),
+                        id: job.id.clone(),
+                        stream: stream.clone(),
+                    };
+                    let result = runtime.block_on(run_campaign(
+                        &campaign,
+                        &station,
+                        &options,
+                        &mut watchers,
+                        &rig_analysis::trials::PaperTrials,
+                        cancel,
+                    ));
+                    match result {
+                        Ok(o) => {
+                            let report = rig_report::finish_run(&o.dir)
+                                .map(|a| {
+                                    a.iter()
+                                        .map(|a| a.summary.clone())
+                                        .collect::<Vec<_>>()
+                                        .join("; ")
+                                })
+                                .unwrap_or_else(|e| format!("report failed: {e}"));
+                            Ok((o.dir, report))
+                        }
+                        Err(e @ RunError::Interrupted { .. }) => {
+                            Err((State::Cancelled, e.to_string()))
+                        }
+                        Err(e) => Err((State::Failed, e.to_string())),
+                    }
+                }
+            }
+        }
+    };
+    let mut s = shared.lock().expect("daemon lock");
+    s.running -= 1;
+    for d in &job.devices {
+        s.busy.remove(d);
+    }
+    s.cancels.remove(&job.id);
+    match outcome {
+        Ok((dir, report)) => {
+            if let Some(j) = s.jobs.get_mut(&job.id) {
+                j.run_dir = Some(dir);
+            }
+            s.set_state(&job.id, State::Finished, Some(report));
+        }
+        Err((State::Cancelled, message)) if s.shutting_down => {
+            // Shut down, not cancelled: it goes on where it stopped when the
+            // daemon comes back.
+            if let Some(j) = s.jobs.get_mut(&job.id) {
+                j.state = State::Queued;
+                j.message = Some(message);
+            }
+            s.persist(&job.id);
+        }
+        Err((state, message)) => s.set_state(&job.id, state, Some(message)),
+    }
+    let _ = stream.send(json!({"event": "end"}).to_string());
+    drop(s);
+    schedule(&shared);
+}
+
+/// On start: jobs that were running when the daemon died go back in the
+/// queue (keeping their run directories, so they resume from the journal).
+pub fn recover(shared: &Shared) -> usize {
+    let mut s = shared.lock().expect("daemon lock");
+    let stale: Vec<String> = s
+        .jobs
+        .values()
+        .filter(|j| j.state == State::Running)
+        .map(|j| j.id.clone())
+        .collect();
+    for id in &stale {
+        if let Some(j) = s.jobs.get_mut(id) {
+            j.state = State::Queued;
+            j.message = Some("the daemon stopped while it ran; resuming from its journal".into());
+        }
+        s.persist(id);
+    }
+    stale.len()
+}

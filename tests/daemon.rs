@@ -1,0 +1,371 @@
+//! `rig daemon` end to end (issue 7): three campaigns queued on the emulated
+//! station finish in order and serve their reports; a daemon killed
+//! mid-campaign resumes it on restart with no trial lost or run twice; 200
+//! malformed or hostile requests each get a 4xx JSON error and the daemon
+//! keeps serving; a daemon with a token refuses requests without it.
+
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+struct Daemon {
+    child: Child,
+    url: String,
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn daemon(runs: &Path, extra: &[&str]) -> Daemon {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args([
+            "daemon",
+            "--listen",
+            "127.0.0.1:0",
+            "--runs",
+            runs.to_str().unwrap(),
+        ])
+        .args(extra)
+        .current_dir(ROOT)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let url = line.trim().rsplit(' ').next().unwrap().to_string();
+    assert!(url.starts_with("http://127.0.0.1:"), "{line}");
+    Daemon { child, url }
+}
+
+fn agent() -> ureq::Agent {
+    ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .build()
+        .into()
+}
+
+fn get(url: &str) -> (u16, Value) {
+    let mut r = agent().get(url).call().unwrap();
+    let status = r.status().as_u16();
+    let text = r.body_mut().read_to_string().unwrap();
+    (
+        status,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
+}
+
+fn post(url: &str, body: Value) -> (u16, Value) {
+    let mut r = agent()
+        .post(url)
+        .header("Content-Type", "application/json")
+        .send(body.to_string())
+        .unwrap();
+    let status = r.status().as_u16();
+    let text = r.body_mut().read_to_string().unwrap();
+    (
+        status,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rig-daemon-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn campaign(dir: &Path, name: &str, body: &str) -> String {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, format!("name = \"{name}\"\n{body}")).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn wait_for(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
+    let deadline = Instant::now() + limit;
+    while !done() {
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn three_campaigns_finish_in_order_and_serve_their_reports() {
+    let dir = scratch("three");
+    let d = daemon(
+        &dir.join("runs"),
+        &["--allow", ROOT, "--allow", dir.to_str().unwrap()],
+    );
+    let bodies = [
+        "[[protocol]]\nkind = \"free-fall\"\ntrials = 2\n",
+        "[[protocol]]\nkind = \"tail-step\"\ntrials = 2\n",
+        "[[protocol]]\nkind = \"closed-loop-battery\"\ncommands_deg = [30]\ntrials = 2\n",
+    ];
+    let mut ids = Vec::new();
+    for (i, b) in bodies.iter().enumerate() {
+        let (status, job) = post(
+            &format!("{}/campaigns", d.url),
+            json!({"campaign": campaign(&dir, &format!("c{i}"), b)}),
+        );
+        assert_eq!(status, 201, "{job}");
+        ids.push(job["id"].as_str().unwrap().to_string());
+    }
+    let mut finished: Vec<String> = Vec::new();
+    wait_for("all three to finish", Duration::from_secs(120), || {
+        for id in &ids {
+            let (_, job) = get(&format!("{}/campaigns/{id}", d.url));
+            assert_ne!(job["state"], "failed", "{job}");
+            if job["state"] == "finished" && !finished.contains(id) {
+                finished.push(id.clone());
+            }
+        }
+        finished.len() == 3
+    });
+    assert_eq!(
+        finished, ids,
+        "one robot, so one at a time, in the order submitted"
+    );
+    for id in &ids {
+        let mut r = agent()
+            .get(&format!("{}/campaigns/{id}/report", d.url))
+            .call()
+            .unwrap();
+        assert_eq!(r.status().as_u16(), 200);
+        assert!(
+            r.body_mut()
+                .read_to_string()
+                .unwrap()
+                .starts_with("# Lab report: c")
+        );
+    }
+    let (status, list) = get(&format!("{}/campaigns", d.url));
+    assert_eq!(status, 200);
+    assert_eq!(list["campaigns"].as_array().unwrap().len(), 3);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+fn trials_done(run_dir: &Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(run_dir.join("journal.jsonl")).unwrap_or_default();
+    let mut t: Vec<u64> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+        .filter(|e| e["event"] == "trial_done")
+        .map(|e| e["trial"].as_u64().unwrap())
+        .collect();
+    t.sort();
+    t
+}
+
+#[test]
+fn a_killed_daemon_resumes_its_campaign_on_restart() {
+    let dir = scratch("kill");
+    let runs = dir.join("runs");
+    let body =
+        "[[protocol]]\nkind = \"open-loop-battery\"\nleg_hz = [0, 5, 10, 13.3]\ntrials = 10\n";
+    let file = campaign(&dir, "battery", body);
+    let mut first = daemon(&runs, &["--allow", dir.to_str().unwrap()]);
+    let (status, job) = post(
+        &format!("{}/campaigns", first.url),
+        json!({"campaign": file}),
+    );
+    assert_eq!(status, 201, "{job}");
+    let id = job["id"].as_str().unwrap().to_string();
+    let mut run_dir = PathBuf::new();
+    wait_for("a few trials", Duration::from_secs(60), || {
+        let (_, job) = get(&format!("{}/campaigns/{id}", first.url));
+        if let Some(d) = job["run_dir"].as_str() {
+            run_dir = PathBuf::from(d);
+            trials_done(&run_dir).len() >= 4
+        } else {
+            false
+        }
+    });
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    let before = trials_done(&run_dir).len();
+    assert!(before < 40, "killed mid-campaign ({before} trials done)");
+
+    let second = daemon(&runs, &["--allow", dir.to_str().unwrap()]);
+    wait_for(
+        "the resumed campaign to finish",
+        Duration::from_secs(120),
+        || {
+            let (_, job) = get(&format!("{}/campaigns/{id}", second.url));
+            assert_ne!(job["state"], "failed", "{job}");
+            job["state"] == "finished"
+        },
+    );
+    assert_eq!(
+        trials_done(&run_dir),
+        (0..40).collect::<Vec<u64>>(),
+        "none lost, none twice"
+    );
+    let (_, job) = get(&format!("{}/campaigns/{id}", second.url));
+    assert_eq!(
+        job["run_dir"].as_str().unwrap(),
+        run_dir.to_str().unwrap(),
+        "the same run, resumed"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Send a raw request; the status and body of the answer.
+fn raw(url: &str, method: &str, path: &str, body: &[u8], headers: &str) -> (u16, String) {
+    let address = url.trim_start_matches("http://");
+    let mut stream = TcpStream::connect(address).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {address}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n{headers}Connection: close\r\n\r\n",
+        body.len()
+    );
+    let _ = stream.write_all(head.as_bytes());
+    let _ = stream.write_all(body);
+    let mut answer = Vec::new();
+    let _ = stream.read_to_end(&mut answer);
+    let text = String::from_utf8_lossy(&answer).into_owned();
+    let status = text
+        .split(' ')
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let body = text.split("\r\n\r\n").nth(1).unwrap_or("").to_string();
+    (status, body)
+}
+
+#[test]
+fn hostile_requests_get_4xx_json_and_the_daemon_keeps_serving() {
+    let dir = scratch("hostile");
+    let d = daemon(&dir.join("runs"), &[]);
+    let huge = vec![b'x'; 300 * 1024];
+    let cases: Vec<(&str, String, Vec<u8>)> = vec![
+        ("POST", "/campaigns".into(), b"{bad json".to_vec()),
+        ("POST", "/campaigns".into(), b"".to_vec()),
+        ("POST", "/campaigns".into(), br#"{"campaign": 5}"#.to_vec()),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign": "protocols/paper.toml", "extra": 1}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign": "protocols/paper.toml", "campaign_toml": "x"}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign": "../../../../etc/passwd"}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign": "/etc/hostname"}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign": "protocols/no-such.toml"}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign": "protocols/paper.toml", "station": "/etc/hostname"}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign_toml": "name = \"x\"\n[[protocol]]\nkind = \"moonwalk\"\n"}"#.to_vec(),
+        ),
+        (
+            "POST",
+            "/campaigns".into(),
+            br#"{"campaign_toml": "this is not toml ]["}"#.to_vec(),
+        ),
+        ("POST", "/campaigns".into(), huge.clone()),
+        ("PUT", "/campaigns".into(), Vec::new()),
+        ("DELETE", "/campaigns".into(), Vec::new()),
+        ("PATCH", "/campaigns/c0001".into(), Vec::new()),
+        ("GET", "/campaigns/c9999".into(), Vec::new()),
+        ("GET", "/campaigns/..%2F..%2Fetc".into(), Vec::new()),
+        ("POST", "/campaigns/c9999/cancel".into(), Vec::new()),
+        ("GET", "/campaigns/c9999/cancel".into(), Vec::new()),
+        (
+            "GET",
+            "/campaigns/c9999/report?format=pdf".into(),
+            Vec::new(),
+        ),
+        ("GET", "/campaigns/c9999/events".into(), Vec::new()),
+        ("GET", "/etc/passwd".into(), Vec::new()),
+        ("GET", "/campaigns/c0001/report/../../x".into(), Vec::new()),
+    ];
+    for i in 0..200 {
+        let (method, path, body) = &cases[i % cases.len()];
+        let (status, answer) = raw(&d.url, method, path, body, "");
+        assert!(
+            (400..500).contains(&status),
+            "case {i} {method} {path}: {status} {answer}"
+        );
+        let v: Value = serde_json::from_str(&answer)
+            .unwrap_or_else(|_| panic!("case {i} {method} {path}: not JSON: {answer}"));
+        assert!(
+            v["error"].as_str().is_some_and(|e| !e.is_empty()),
+            "case {i}: {answer}"
+        );
+    }
+    let (status, health) = get(&format!("{}/health", d.url));
+    assert_eq!(
+        (status, health["ok"].clone()),
+        (200, json!(true)),
+        "still serving"
+    );
+
+    let guarded = daemon(&dir.join("runs2"), &["--token", "s3cret"]);
+    let (status, answer) = raw(&guarded.url, "GET", "/campaigns", b"", "");
+    assert_eq!(status, 401, "{answer}");
+    assert!(answer.contains("needs a token"));
+    let (status, _) = raw(
+        &guarded.url,
+        "GET",
+        "/campaigns",
+        b"",
+        "Authorization: Bearer wrong\r\n",
+    );
+    assert_eq!(status, 401);
+    let (status, _) = raw(
+        &guarded.url,
+        "GET",
+        "/campaigns",
+        b"",
+        "Authorization: Bearer s3cret\r\n",
+    );
+    assert_eq!(status, 200);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn clients_say_clearly_when_no_daemon_is_there() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["status", "--daemon", "http://127.0.0.1:9"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no daemon answers at http://127.0.0.1:9") && err.contains("rig daemon"),
+        "{err}"
+    );
+}
