@@ -38,6 +38,15 @@ pub trait Observer: Send {
     fn run_dir(&mut self, _dir: &Path) {}
     /// A trial finished with this result.
     fn trial_done(&mut self, _protocol: &str, _trial: usize, _result: f64, _unit: &str) {}
+    /// A trial's telemetry came back from the robot.
+    fn telemetry(
+        &mut self,
+        _protocol: &str,
+        _trial: usize,
+        _layout: &rig_wire::Layout,
+        _samples: &[rig_wire::Sample],
+    ) {
+    }
 }
 
 /// An observer that ignores everything.
@@ -401,6 +410,8 @@ async fn run_battery(
             Some(Ok(samples)) => samples,
         };
         let role = cx.station.robot.as_ref().expect("the bench had a robot");
+        cx.observer
+            .telemetry(&battery.name, trial.index, &role.layout, &samples);
         let result = cx
             .evaluator
             .evaluate(trial, &role.layout, &samples, &role.robot.params);

@@ -231,6 +231,17 @@ pub fn cancel(args: JobArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Print a line of `rig watch`; a reader that went away (`| head`) ends
+/// the watch quietly instead of a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+            return Ok(ExitCode::SUCCESS);
+        }
+    }};
+}
+
 /// Follow a campaign's progress until it ends.
 pub fn watch(args: JobArgs) -> Result<ExitCode> {
     let id = args.id.clone().context("give the campaign's id")?;
@@ -256,25 +267,40 @@ pub fn watch(args: JobArgs) -> Result<ExitCode> {
         match event["event"].as_str() {
             Some("state") => {
                 last = event["job"]["state"].as_str().unwrap_or("").to_string();
-                println!("{id}: {last}");
+                say!("{id}: {last}");
                 if matches!(last.as_str(), "finished" | "failed" | "cancelled") {
                     if let Some(m) = event["job"]["message"].as_str() {
-                        println!("{m}");
+                        say!("{m}");
                     }
                     break;
                 }
             }
-            Some("step") => println!(
+            Some("step") => say!(
                 "  {}: {}",
                 event["progress"]["protocol"].as_str().unwrap_or(""),
                 event["progress"]["what"].as_str().unwrap_or("")
             ),
-            Some("trial") => println!(
+            Some("trial") => say!(
                 "    trial {} -> {:.2} {}",
                 event["trial"],
                 event["result"].as_f64().unwrap_or(f64::NAN),
                 event["unit"].as_str().unwrap_or("")
             ),
+            Some("telemetry") => {
+                let yaw = event["yaw_deg"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(Value::as_f64).collect::<Vec<_>>())
+                    .unwrap_or_default();
+                let (lo, hi) = yaw
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+                if !yaw.is_empty() {
+                    say!(
+                        "    telemetry: {} samples, yaw {lo:.1} to {hi:.1}°",
+                        event["samples"]
+                    );
+                }
+            }
             Some("end") => break,
             _ => {}
         }

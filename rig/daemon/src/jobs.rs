@@ -329,6 +329,32 @@ impl Observer for Watchers {
         s.persist(&self.id);
     }
 
+    fn telemetry(
+        &mut self,
+        protocol: &str,
+        trial: usize,
+        layout: &rig_wire::Layout,
+        samples: &[rig_wire::Sample],
+    ) {
+        // Every fifth sample (30 Hz) of what a watcher plots: time, yaw, tail.
+        let series = |name: &str| -> Vec<f64> {
+            layout
+                .position(name)
+                .map(|i| {
+                    samples
+                        .iter()
+                        .step_by(5)
+                        .map(|s| (s.values[i] * 1000.0).round() / 1000.0)
+                        .collect()
+                })
+                .unwrap_or_default()
+        };
+        let time = &layout.fields[layout.time_field].name;
+        let event = json!({"event": "telemetry", "protocol": protocol, "trial": trial, "samples": samples.len(),
+                           "time_s": series(time), "yaw_deg": series("yawAngle"), "tail_deg": series("tailAngle")});
+        let _ = self.stream.send(event.to_string());
+    }
+
     fn trial_done(&mut self, protocol: &str, trial: usize, result: f64, unit: &str) {
         let _ = self
             .stream
