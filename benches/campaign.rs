@@ -49,7 +49,6 @@ fn main() {
             .next()
             .unwrap_or(0.0);
     }
-    let _ = std::fs::remove_dir_all(&out);
     walls.sort_by(f64::total_cmp);
     let median = walls[walls.len() / 2];
     println!(
@@ -69,6 +68,40 @@ fn main() {
         "{robot_s:.0} robot-seconds: {:.0} robot-seconds per wall second",
         robot_s / median
     );
+    println!("SUMMARY paper_campaign_wall_s={median:.2} target=60");
+    // How wall time grows with the size of a battery (open loop at 10 Hz).
+    println!("open-loop battery at 10 Hz, by trials per battery (one run each):");
+    println!("trials   wall s   trials/s   ms per trial");
+    for trials in if full { vec![10, 100, 1000] } else { vec![10] } {
+        let dir = out.join(format!("scale-{trials}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("battery.toml");
+        std::fs::write(&file, format!("name = \"scale\"\n[[protocol]]\nkind = \"open-loop-battery\"\nleg_hz = [10]\ntrials = {trials}\n")).unwrap();
+        let start = Instant::now();
+        let status = Command::new(env!("CARGO_BIN_EXE_rig"))
+            .args([
+                "run",
+                file.to_str().unwrap(),
+                "--quiet",
+                "--out",
+                dir.join("runs").to_str().unwrap(),
+            ])
+            .current_dir(root)
+            .output()
+            .expect("rig runs");
+        let wall = start.elapsed().as_secs_f64();
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        println!(
+            "{trials:<8} {wall:>6.2}   {:>8.1}   {:>12.2}",
+            trials as f64 / wall,
+            wall / trials as f64 * 1e3
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
     if !full {
         println!("(one run: a smoke test; `cargo bench --bench campaign` measures)");
     }

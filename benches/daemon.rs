@@ -91,8 +91,12 @@ fn main() {
     println!(
         "daemon status latency, one client, sequential GET /campaigns/{{id}} on loopback ({campaign})"
     );
+    let mut sorted = busy.clone();
+    sorted.sort_by(f64::total_cmp);
+    let busy_median = percentile(&sorted, 0.5);
     report("while the campaign runs", busy, busy_s);
     report("idle", idle, idle_s);
+    println!("SUMMARY daemon_status_median_ms={busy_median:.3}");
     if !full {
         println!("(a short run: a smoke test; `cargo bench --bench daemon` measures)");
     }

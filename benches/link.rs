@@ -123,6 +123,7 @@ fn main() {
         layout.size()
     );
     println!("baud     line capacity   read-back   fraction of capacity: median  lowest  highest");
+    let mut lowest_fraction = f64::INFINITY;
     for baud in [57600u32, 230400] {
         let capacity = f64::from(baud) / 10.0;
         let fractions: Vec<f64> = (0..repeats)
@@ -132,10 +133,17 @@ fn main() {
             })
             .collect();
         let (m, lo, hi) = median(fractions);
+        lowest_fraction = lowest_fraction.min(m);
         println!(
             "{baud:<8} {:>10.0} B/s  {:>7.0} B/s  {m:>27.3} {lo:>7.3} {hi:>8.3}",
             capacity,
             m * capacity
+        );
+        println!(
+            "         theory: {per_sample} bytes a sample frame = {:.1} samples/s at most ({:.1} measured); {:.0} % of the line is sample data",
+            capacity / per_sample as f64,
+            m * capacity / per_sample as f64,
+            layout.size() as f64 / per_sample as f64 * 100.0
         );
     }
     let seconds = if full { 30 } else { 2 };
@@ -144,6 +152,8 @@ fn main() {
     println!(
         "twin in virtual time: {m:.0} robot-seconds per wall second (lowest {lo:.0}, highest {hi:.0}; {seconds} s of running and tail moves)"
     );
+    println!("SUMMARY readback_fraction_of_line={lowest_fraction:.3} target=0.9");
+    println!("SUMMARY twin_robot_seconds_per_wall_second={m:.0}");
     if !full {
         println!("(small runs: a smoke test; `cargo bench --bench link` measures)");
     }

@@ -72,6 +72,10 @@ fn main() {
     ] {
         println!("{name:<32} {median:>22.0} {hi:>9.0} {lo:>9.0}");
     }
+    println!(
+        "SUMMARY model_sim_seconds_per_wall_second={:.0}",
+        free_fall.0
+    );
     if !full {
         println!("(one run each: a smoke test; `cargo bench --bench model` measures)");
     }

@@ -304,6 +304,11 @@ impl Simulator {
     /// Forces on the two rows without ground friction: `(f1, f2)`.
     fn free_forces(&self, x: &Smooth, m: &MassMatrix, inputs: &Inputs) -> (f64, f64) {
         let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
+        Self::forces_with(torque, x, m, inputs)
+    }
+
+    /// The rows' forces given the tail torque.
+    fn forces_with(torque: f64, x: &Smooth, m: &MassMatrix, inputs: &Inputs) -> (f64, f64) {
         let f1 = -torque + inputs.body_moment - m.coupling_sin * x.phi_dot * x.phi_dot;
         let f2 = torque + m.coupling_sin * x.theta_dot * x.theta_dot;
         (f1, f2)
@@ -319,7 +324,8 @@ impl Simulator {
         ground: &Ground,
     ) -> Smooth {
         let m = self.mass_matrix(x.theta - x.phi);
-        let (f1, f2) = self.free_forces(x, &m, inputs);
+        let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
+        let (f1, f2) = Self::forces_with(torque, x, &m, inputs);
         let friction = match body {
             BodyContact::Stuck => 0.0,
             BodyContact::SlidingPositive => -ground.mu_kinetic * self.normal_moment_arm,
@@ -343,7 +349,6 @@ impl Simulator {
                 (alpha, alpha)
             }
         };
-        let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
         Smooth {
             theta: x.theta_dot,
             phi: x.phi_dot,

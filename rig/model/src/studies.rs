@@ -45,8 +45,9 @@ pub struct FlickOutcome {
     /// Largest distance the tail travelled from its start, rad.
     pub tail_travel: f64,
     /// Largest change of the system's angular momentum (computed from the
-    /// Cartesian eq. 2–3) over the flick, relative to the largest angular
-    /// momentum of the body alone. Only meaningful without friction.
+    /// Cartesian eq. 2–3, every 8th step) over the flick, relative to the
+    /// largest angular momentum of the body alone. Only meaningful without
+    /// friction.
     pub angular_momentum_drift: f64,
     /// Work the motor did, J.
     pub motor_work: f64,
@@ -77,14 +78,18 @@ pub fn tail_flick(params: &RobotParams, ground: &Ground, flick: &Flick) -> Flick
         + kinematics::tail_angular_momentum(params, &start);
     let (mut peak_body, mut drift, mut travel) = (0.0_f64, 0.0_f64, 0.0_f64);
     let steps = (flick.duration / flick.step).round() as u64;
-    for _ in 0..steps {
+    // The momentum check is a diagnostic: every 8th step (and the last) is
+    // plenty to see a drift, at a fraction of the cost.
+    for i in 0..steps {
         sim.step(&inputs, ground);
         let s = sim.state();
-        let body = kinematics::body_angular_momentum(params, s);
-        let total = body + kinematics::tail_angular_momentum(params, s);
-        peak_body = peak_body.max(body.abs());
-        drift = drift.max((total - h0).abs());
         travel = travel.max((s.psi() - flick.start_psi).abs());
+        if i % 8 == 7 || i + 1 == steps {
+            let body = kinematics::body_angular_momentum(params, s);
+            let total = body + kinematics::tail_angular_momentum(params, s);
+            peak_body = peak_body.max(body.abs());
+            drift = drift.max((total - h0).abs());
+        }
     }
     let end = *sim.state();
     let turn_sign = -effort;

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Run every benchmark and write reports/benchmarks.md: the machine, the date,
+# the commands, each benchmark's own output (medians with their spread), and
+# the targets of issue 8 with whether they are met.
+#
+#   benches/run.sh
+#
+# Installs SciPy (into target/scipy-venv, from PyPI) for the model comparison.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=target/scipy-venv
+if ! "$venv/bin/python" -c "import scipy, numpy" 2>/dev/null; then
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install -q --disable-pip-version-check scipy numpy
+fi
+export RIG_PYTHON="$PWD/$venv/bin/python"
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+benches=(model model_vs_scipy link campaign daemon)
+for b in "${benches[@]}"; do
+  echo "benches/run.sh: cargo bench --bench $b" >&2
+  cargo bench --bench "$b" >"$out/$b.txt" 2>"$out/$b.err" || { cat "$out/$b.err" >&2; exit 1; }
+done
+summary() { grep -h "^SUMMARY" "$out"/*.txt | sed 's/^SUMMARY //'; }
+value() { summary | tr ' ' '\n' | grep "^$1=" | head -1 | cut -d= -f2; }
+verdict() { # value target direction(min|max)
+  awk -v v="$1" -v t="$2" -v d="$3" 'BEGIN { ok = (d == "min") ? (v >= t) : (v <= t); print ok ? "met" : "missed" }'
+}
+speedup=$(value model_speedup_vs_scipy)
+fraction=$(value readback_fraction_of_line)
+wall=$(value paper_campaign_wall_s)
+{
+  echo "# Benchmarks"
+  echo
+  echo "Written by \`benches/run.sh\` on $(date -u +%Y-%m-%dT%H:%MZ)."
+  echo
+  echo "Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/ {print $2}') GiB; $(rustc --version); $(uname -sr)."
+  echo
+  echo "| target (issue 8) | measured | target | |"
+  echo "|---|---|---|---|"
+  echo "| model against SciPy at matched accuracy (slower of the two trials) | ${speedup}x faster | 50x | $(verdict "$speedup" 50 min) |"
+  echo "| telemetry read-back, fraction of the serial line (lower of 57600 and 230400 baud) | $fraction | 0.9 | $(verdict "$fraction" 0.9 min) |"
+  echo "| paper campaign, wall time on the emulated station | ${wall} s | 60 s | $(verdict "$wall" 60 max) |"
+  echo
+  if [ "$(verdict "$speedup" 50 min)" = missed ]; then
+    echo "Where the model misses its target: rig integrates with fixed-step RK4 at about 100 ns a step (four sin/cos a step dominate), and needs a 250 µs step to stay within 1e-6 of its own 1 µs result on the friction trial (the motor's kink and the stick-to-slide switch at the start cost accuracy), where SciPy's adaptive 8th-order DOP853 takes few, large steps on the smooth sliding motion. On the free-fall trial rig runs at a 500 µs step and the ratio is higher. See the model_vs_scipy output below."
+    echo
+  fi
+  for b in "${benches[@]}"; do
+    echo "## cargo bench --bench $b"
+    echo
+    echo '```'
+    grep -v "^SUMMARY" "$out/$b.txt" | grep -v "^\s*Running\|^\s*Finished\|^\s*Compiling"
+    echo '```'
+    echo
+  done
+} > reports/benchmarks.md
+echo "benches/run.sh: wrote reports/benchmarks.md" >&2
