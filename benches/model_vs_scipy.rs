@@ -50,9 +50,19 @@ fn main() {
             .find(|&h| (rate(&p, mu, h) - reference).abs() <= TOLERANCE * reference.abs())
             .unwrap_or(1e-6);
         let value = rate(&p, mu, step);
-        let (median, lo, hi) = median_seconds(if full { 101 } else { 3 }, || {
-            std::hint::black_box(rate(&p, mu, step));
+        // Each sample times 20 flicks: one flick is tens of microseconds,
+        // too short to time alone against the machine's noise.
+        let batch = 20;
+        let (median, lo, hi) = median_seconds(if full { 51 } else { 3 }, || {
+            for _ in 0..batch {
+                std::hint::black_box(rate(&p, mu, step));
+            }
         });
+        let (median, lo, hi) = (
+            median / f64::from(batch),
+            lo / f64::from(batch),
+            hi / f64::from(batch),
+        );
         rig.push((name, mu, reference, step, value, median, lo, hi));
     }
     let python = std::env::var("RIG_PYTHON").unwrap_or_else(|_| "python3".into());
@@ -105,7 +115,7 @@ fn main() {
             s_median * 1e3,
         );
         println!(
-            "{:<14} rig spread {:.3}-{:.3} ms; SciPy spread {:.3}-{:.3} ms",
+            "{:<14} rig spread {:.3}-{:.3} ms (batches of 20); SciPy spread {:.3}-{:.3} ms",
             "",
             lo * 1e3,
             hi * 1e3,
