@@ -1,7 +1,7 @@
 //! `rig-campaign`: what a lab writes in TOML becomes validated domain types
-//! here, and (as the rig grows) campaigns are planned, executed through the
-//! device traits and stored. It sits between the command line above and the
-//! devices and model below.
+//! here, and campaigns are planned, executed through the device traits, and
+//! stored. It sits between the command line (and the daemon) above and the
+//! devices, emulators and model below.
 
 pub mod fixtures;
 pub mod location;
@@ -11,6 +11,7 @@ pub mod protocols;
 pub mod runner;
 pub mod station;
 pub mod store;
+pub mod sweep_run;
 pub mod trials;
 
 pub use fixtures::{FixtureError, load_motor, load_robot};

@@ -6,18 +6,15 @@
 use crate::plan::{Campaign, Protocol, ProtocolSpec};
 use crate::protocols::Evaluator;
 use crate::protocols::batteries::Battery;
-use crate::protocols::dyno_sweep::{self, DynoSweep, SweepReading};
 use crate::protocols::slope::SlopeFriction;
-use crate::station::{DynoLocation, Station};
+use crate::station::Station;
 use crate::store::RunStore;
 use crate::trials::{Bench, TrialRobot, robot_trial, slope_trial, telemetry_csv, trial_seed};
-use rig_devices::transport::{BoxedStream, TransportError, open_serial};
-use rig_devices::{Dsp6001, Dynamometer, DynoLink, Robot};
-use rig_emulator::{DynoTwin, DynoTwinConfig, serve_dyno};
+use rig_devices::Robot;
+use rig_devices::transport::TransportError;
 use serde_json::{Value, json};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 use std::time::SystemTime;
 use tokio::sync::watch;
 
@@ -136,120 +133,18 @@ pub enum RunError {
     },
 }
 
-fn store_error(dir: &std::path::Path) -> impl Fn(std::io::Error) -> RunError + '_ {
+pub(crate) fn store_error(dir: &std::path::Path) -> impl Fn(std::io::Error) -> RunError + '_ {
     move |source| RunError::Store {
         dir: dir.to_path_buf(),
         source,
     }
 }
 
-/// Connect the station's dynamometer.
-async fn connect_dyno(station: &Station, seed: u64) -> Result<Dsp6001<BoxedStream>, RunError> {
-    let role = station.dynamometer.as_ref().ok_or_else(|| {
-        RunError::Station(format!(
-            "station {} ({}) has no [dynamometer], which a dyno-sweep needs",
-            station.name,
-            station.source.display()
-        ))
-    })?;
-    let stream: BoxedStream = match &role.location {
-        DynoLocation::Emulated {
-            seed: own,
-            faults,
-            motor,
-        } => {
-            let physics = motor.electrical.expect("checked when the station loaded");
-            let mut config = DynoTwinConfig::new(physics);
-            config.seed = own ^ seed.rotate_left(32);
-            let twin = Arc::new(Mutex::new(DynoTwin::new(config)));
-            let (host, bench) = tokio::io::duplex(4096);
-            tokio::spawn(serve_dyno(bench, twin, *faults));
-            Box::new(host)
-        }
-        DynoLocation::Serial(port) => Box::new(open_serial(&port.port, port.baud)?),
-    };
-    Ok(Dsp6001::new(stream, DynoLink::default()))
-}
-
-/// The readings of a sweep as CSV, units in the header.
-pub fn readings_csv(sweep: &DynoSweep, readings: &[SweepReading]) -> Vec<u8> {
-    let unit = sweep.unit.name();
-    let mut w = csv::Writer::from_writer(Vec::new());
-    let setpoint = format!("setpoint (rpm or {unit})");
-    let torque_unit = format!("torque_{unit}");
-    let _ = w.write_record([
-        "point",
-        "mode",
-        setpoint.as_str(),
-        "reading",
-        "time_s",
-        "speed_rpm",
-        "torque_N_m",
-        torque_unit.as_str(),
-        "direction",
-        "ramp_rate_rpm_s",
-    ]);
-    for r in readings {
-        let _ = w.write_record([
-            r.point.to_string(),
-            r.mode.name().to_string(),
-            r.setpoint.to_string(),
-            r.reading.to_string(),
-            format!("{:.3}", r.time_s),
-            r.speed_rpm.to_string(),
-            format!("{:.6e}", r.torque),
-            format!("{:.6}", r.torque / sweep.unit.newton_metres()),
-            format!("{:?}", r.direction),
-            sweep.ramp_rate_rpm_s.to_string(),
-        ]);
-    }
-    w.into_inner().unwrap_or_default()
-}
-
-/// Put readings in the journal, one event per point.
-fn journal_readings(
-    store: &mut RunStore,
-    protocol: &str,
-    readings: &[SweepReading],
-) -> std::io::Result<()> {
-    let mut start = 0;
-    while start < readings.len() {
-        let point = readings[start].point;
-        let end = readings[start..]
-            .iter()
-            .position(|r| r.point != point)
-            .map_or(readings.len(), |n| start + n);
-        let rows: Vec<_> = readings[start..end]
-            .iter()
-            .map(|r| {
-                json!([
-                    r.reading,
-                    r.time_s,
-                    r.speed_rpm,
-                    r.torque,
-                    format!("{:?}", r.direction)
-                ])
-            })
-            .collect();
-        store.record(
-            "dyno_point",
-            json!({"protocol": protocol, "point": point, "mode": readings[start].mode.name(),
-                   "setpoint": readings[start].setpoint, "readings": rows,
-                   "columns": ["reading", "time_s", "speed_rpm", "torque_N_m", "direction"]}),
-        )?;
-        start = end;
-    }
-    Ok(())
-}
-
-/// The file a dyno sweep's readings go to, inside the run.
-pub fn readings_file(protocol: &str) -> String {
-    format!("{protocol}/dyno-readings.csv")
-}
+pub use crate::sweep_run::{readings_csv, readings_file};
 
 /// What the journal says is already done, for `--resume`.
 #[derive(Debug, Default)]
-struct Done {
+pub(crate) struct Done {
     protocols: HashSet<String>,
     trials: HashSet<(String, usize)>,
 }
@@ -283,7 +178,7 @@ pub fn read_journal(dir: &Path) -> std::io::Result<Vec<Value>> {
 }
 
 /// Resolves when the run is cancelled.
-async fn cancelled(cancel: &mut watch::Receiver<bool>) {
+pub(crate) async fn cancelled(cancel: &mut watch::Receiver<bool>) {
     while !*cancel.borrow() {
         if cancel.changed().await.is_err() {
             // Nobody can cancel any more: never resolve.
@@ -293,24 +188,24 @@ async fn cancelled(cancel: &mut watch::Receiver<bool>) {
 }
 
 /// Everything a protocol runner needs.
-struct Context<'a, 'b> {
-    store: &'a mut RunStore,
-    bench: &'a mut Bench<'b>,
-    station: &'b Station,
-    observer: &'a mut dyn Observer,
-    evaluator: &'a dyn Evaluator,
-    cancel: watch::Receiver<bool>,
-    seed: u64,
-    done: Done,
-    identified: bool,
+pub(crate) struct Context<'a, 'b> {
+    pub(crate) store: &'a mut RunStore,
+    pub(crate) bench: &'a mut Bench<'b>,
+    pub(crate) station: &'b Station,
+    pub(crate) observer: &'a mut dyn Observer,
+    pub(crate) evaluator: &'a dyn Evaluator,
+    pub(crate) cancel: watch::Receiver<bool>,
+    pub(crate) seed: u64,
+    pub(crate) done: Done,
+    pub(crate) identified: bool,
 }
 
 impl Context<'_, '_> {
-    fn dir(&self) -> PathBuf {
+    pub(crate) fn dir(&self) -> PathBuf {
         self.store.dir().to_path_buf()
     }
 
-    fn record(&mut self, event: &str, fields: Value) -> Result<(), RunError> {
+    pub(crate) fn record(&mut self, event: &str, fields: Value) -> Result<(), RunError> {
         let dir = self.dir();
         self.store.record(event, fields).map_err(store_error(&dir))
     }
@@ -524,97 +419,6 @@ async fn run_slope(
     })
 }
 
-async fn run_sweep(
-    cx: &mut Context<'_, '_>,
-    sweep: &DynoSweep,
-) -> Result<ProtocolResult, RunError> {
-    let dir = cx.dir();
-    let mut dyno = connect_dyno(cx.station, cx.seed).await?;
-    let points = sweep.points().len();
-    cx.observer
-        .protocol_started(&sweep.name, "dyno-sweep", points);
-    let readings = Arc::new(Mutex::new(Vec::<SweepReading>::new()));
-    let collected = readings.clone();
-    let mut on_reading =
-        move |r: &SweepReading| collected.lock().expect("readings").push(r.clone());
-    let name = sweep.name.clone();
-    // Each point's readings reach the journal as the next point begins, so a
-    // crash loses at most the point in hand.
-    let journaled = readings.clone();
-    let mut written = 0usize;
-    let mut journal_error = None;
-    let store = &mut *cx.store;
-    let observer = &mut *cx.observer;
-    let mut on_point = |i: usize, total: usize, what: &str| {
-        observer.step(&name, i, total, what);
-        let all = journaled.lock().expect("readings");
-        if let Err(e) = journal_readings(store, &name, &all[written..]) {
-            journal_error.get_or_insert(e);
-        }
-        written = all.len();
-    };
-    let mut cancel = cx.cancel.clone();
-    let result = tokio::select! {
-        biased;
-        _ = cancelled(&mut cancel) => None,
-        r = dyno_sweep::run(&mut dyno, sweep, &mut on_point, &mut on_reading) => Some(r),
-    };
-    if let Some(e) = journal_error {
-        return Err(store_error(&dir)(e));
-    }
-    let taken = readings.lock().expect("readings").clone();
-    journal_readings(cx.store, &sweep.name, &taken[written..]).map_err(store_error(&dir))?;
-    let path = cx
-        .store
-        .write_atomic(&readings_file(&sweep.name), &readings_csv(sweep, &taken))
-        .map_err(store_error(&dir))?;
-    let Some(result) = result else {
-        let released = dyno.release().await.is_ok();
-        let safety = if released {
-            "released the dynamometer brake"
-        } else {
-            "brake release FAILED: release it by hand"
-        };
-        cx.record(
-            "interrupted",
-            json!({"during": sweep.name, "brake_released": released}),
-        )?;
-        return Err(RunError::Interrupted {
-            during: format!("{} (dyno sweep)", sweep.name),
-            safety: safety.into(),
-            dir,
-        });
-    };
-    match result {
-        Ok(identity) => {
-            cx.record(
-                "protocol_done",
-                json!({"protocol": sweep.name, "kind": "dyno-sweep", "device": identity,
-                       "readings": taken.len(), "file": path.strip_prefix(&dir).unwrap_or(&path),
-                       "ramp_rate_rpm_s": sweep.ramp_rate_rpm_s, "torque_unit": sweep.unit.name()}),
-            )?;
-            cx.observer.protocol_finished(&sweep.name, true);
-            Ok(ProtocolResult {
-                name: sweep.name.clone(),
-                kind: "dyno-sweep".into(),
-                summary: format!("{} readings at {points} points", taken.len()),
-            })
-        }
-        Err(e) => {
-            cx.record(
-                "protocol_failed",
-                json!({"protocol": sweep.name, "kind": "dyno-sweep", "error": e.to_string(), "readings": taken.len()}),
-            )?;
-            cx.observer.protocol_finished(&sweep.name, false);
-            Err(RunError::Protocol {
-                protocol: sweep.name.clone(),
-                message: format!("stopped at {e}; {} readings kept", taken.len()),
-                dir,
-            })
-        }
-    }
-}
-
 /// `results.csv`: one row per trial, from the journal, in campaign order.
 pub fn results_csv(campaign: &Campaign, events: &[Value]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
@@ -684,7 +488,7 @@ async fn run_protocol(
         });
     }
     match &protocol.spec {
-        ProtocolSpec::DynoSweep(sweep) => run_sweep(cx, sweep).await,
+        ProtocolSpec::DynoSweep(sweep) => crate::sweep_run::run_sweep(cx, sweep).await,
         ProtocolSpec::Slope(slope) => run_slope(cx, position, slope).await,
         ProtocolSpec::Battery(battery) => run_battery(cx, position, battery).await,
     }

@@ -6,10 +6,10 @@
 
 use crate::doc::{Block, csv, html, markdown};
 use crate::paper::{Claim, Verdict, claims};
-use crate::svg::{Plot, Series, Style};
+use crate::svg::Plot;
 use crate::{Artifact, ReportError, journal};
 use rig_analysis::predict::{ModelFigures, model_figures, open_loop};
-use rig_analysis::stats::{describe, holm, rms, student_t};
+use rig_analysis::stats::{describe, rms, student_t};
 use rig_campaign::store::write_atomic;
 use rig_model::RobotParams;
 use serde_json::Value;
@@ -19,9 +19,9 @@ use std::path::Path;
 const RESET_DEG: f64 = 125.0;
 
 /// Trials of one kind, grouped by condition in order of first appearance.
-struct Groups {
-    keys: Vec<f64>,
-    values: Vec<Vec<f64>>,
+pub(crate) struct Groups {
+    pub(crate) keys: Vec<f64>,
+    pub(crate) values: Vec<Vec<f64>>,
 }
 
 impl Groups {
@@ -47,19 +47,19 @@ impl Groups {
         g
     }
 
-    fn at(&self, key: f64) -> Option<&[f64]> {
+    pub(crate) fn at(&self, key: f64) -> Option<&[f64]> {
         self.keys
             .iter()
             .position(|k| (k - key).abs() < 1e-9)
             .map(|i| self.values[i].as_slice())
     }
 
-    fn mean_at(&self, key: f64) -> Option<f64> {
+    pub(crate) fn mean_at(&self, key: f64) -> Option<f64> {
         self.at(key).map(|v| describe(v).mean)
     }
 }
 
-fn f(v: f64, decimals: usize) -> String {
+pub(crate) fn f(v: f64, decimals: usize) -> String {
     if v.is_finite() {
         format!("{v:.decimals$}")
     } else {
@@ -67,17 +67,34 @@ fn f(v: f64, decimals: usize) -> String {
     }
 }
 
+/// The report as it is being written: its blocks, figures and tables.
+pub(crate) struct Out {
+    pub(crate) blocks: Vec<Block>,
+    pub(crate) figures: Vec<(String, String)>,
+    pub(crate) tables: Vec<(String, String)>,
+}
+
+impl Out {
+    /// Add a figure, to the page and to `figures/`.
+    pub(crate) fn figure(&mut self, file: &str, plot: Plot, caption: &str) {
+        let svg = plot.render();
+        self.figures.push((file.to_string(), svg.clone()));
+        self.blocks
+            .push(Block::Figure(file.into(), svg, caption.into()));
+    }
+}
+
 /// Everything the report draws on.
-struct Lab {
-    events: Vec<Value>,
-    params: Option<RobotParams>,
-    open: Groups,
-    slope: Groups,
-    closed: Groups,
-    free_fall: Vec<f64>,
-    steps: Vec<(f64, f64)>,
-    model: Option<ModelFigures>,
-    predictions: Vec<(f64, f64, f64)>,
+pub(crate) struct Lab {
+    pub(crate) events: Vec<Value>,
+    pub(crate) params: Option<RobotParams>,
+    pub(crate) open: Groups,
+    pub(crate) slope: Groups,
+    pub(crate) closed: Groups,
+    pub(crate) free_fall: Vec<f64>,
+    pub(crate) steps: Vec<(f64, f64)>,
+    pub(crate) model: Option<ModelFigures>,
+    pub(crate) predictions: Vec<(f64, f64, f64)>,
 }
 
 impl Lab {
@@ -137,7 +154,7 @@ impl Lab {
         }
     }
 
-    fn ttest_p(&self, a: f64, b: f64) -> Option<f64> {
+    pub(crate) fn ttest_p(&self, a: f64, b: f64) -> Option<f64> {
         let (x, y) = (self.open.at(a)?, self.open.at(b)?);
         (x.len() > 1 && y.len() > 1).then(|| student_t(x, y).p)
     }
@@ -217,7 +234,7 @@ impl Lab {
     }
 }
 
-fn fitted_motor(dir: &Path, events: &[Value]) -> Option<rig_model::MotorCurve> {
+pub(crate) fn fitted_motor(dir: &Path, events: &[Value]) -> Option<rig_model::MotorCurve> {
     let e = events
         .iter()
         .find(|e| e["event"] == "protocol_done" && e["kind"] == "dyno-sweep")?;
@@ -323,451 +340,19 @@ pub fn write_report(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
         count(Verdict::NotMeasured)
     )));
     blocks.push(Block::Table(head.clone(), rows.clone()));
-    let mut tables = vec![("paper-comparison.csv".to_string(), csv(&head, &rows))];
-    let mut figures: Vec<(String, String)> = Vec::new();
-    let mut figure = |blocks: &mut Vec<Block>, file: &str, plot: Plot, caption: &str| {
-        let svg = plot.render();
-        figures.push((file.to_string(), svg.clone()));
-        blocks.push(Block::Figure(file.into(), svg, caption.into()));
+    let mut out = Out {
+        blocks,
+        figures: Vec::new(),
+        tables: vec![("paper-comparison.csv".to_string(), csv(&head, &rows))],
     };
 
-    // Fig. 5: the motor.
-    blocks.push(Block::Heading(2, "Tail motor (Fig. 5)".into()));
-    let sweep = lab
-        .events
-        .iter()
-        .find(|e| e["event"] == "protocol_done" && e["kind"] == "dyno-sweep")
-        .and_then(|e| e["protocol"].as_str().map(String::from));
-    match sweep
-        .as_deref()
-        .and_then(|p| std::fs::read_to_string(dir.join(p).join("torque-speed.csv")).ok())
-    {
-        Some(text) => {
-            let rows: Vec<Vec<f64>> = text
-                .lines()
-                .skip(1)
-                .map(|l| l.split(',').filter_map(|c| c.parse().ok()).collect())
-                .collect();
-            let measured: Vec<(f64, f64, f64)> = rows
-                .iter()
-                .filter(|r| r.len() >= 6)
-                .map(|r| (r[1], r[2], r[3]))
-                .collect();
-            let mut fitted: Vec<(f64, f64, f64)> = rows
-                .iter()
-                .filter(|r| r.len() >= 6)
-                .map(|r| (r[1], r[5], 0.0))
-                .collect();
-            fitted.sort_by(|a, b| a.0.total_cmp(&b.0));
-            if let Some(m) = fitted_motor(dir, &lab.events) {
-                blocks.push(Block::Para(format!(
-                    "Fitted piecewise-linear model: plateau {:.4} mN·m, knee {:.0} rpm, no-load {:.0} rpm ({}/fitted-motor.toml).",
-                    m.plateau_torque * 1e3,
-                    m.knee_speed * 30.0 / std::f64::consts::PI,
-                    m.no_load_speed * 30.0 / std::f64::consts::PI,
-                    sweep.as_deref().unwrap_or("")
-                )));
-            }
-            figure(
-                &mut blocks,
-                "fig05-torque-speed.svg",
-                Plot {
-                    title: "Torque against speed at full effort".into(),
-                    x_label: "speed (rpm)".into(),
-                    y_label: "torque (mN·m)".into(),
-                    series: vec![
-                        Series {
-                            name: "measured (±1 sd)".into(),
-                            style: Style::SquaresWithBars,
-                            points: measured,
-                        },
-                        Series {
-                            name: "fitted model".into(),
-                            style: Style::Line,
-                            points: fitted,
-                        },
-                    ],
-                },
-                "Fig. 5: dynamometer readings (mean of each point) and the fitted piecewise-linear model.",
-            );
-        }
-        None => blocks.push(Block::Para(
-            "Not measured: the run has no dyno-sweep.".into(),
-        )),
-    }
-
-    // Slope friction and Fig. 8.
-    blocks.push(Block::Heading(
-        2,
-        "Friction and tail against legs (eq. 12, Fig. 8)".into(),
-    ));
-    if lab.slope.keys.is_empty() {
-        blocks.push(Block::Para(
-            "Friction not measured: the run has no slope-friction protocol.".into(),
-        ));
-    } else {
-        let head: Vec<String> = ["leg frequency (Hz)", "n", "mu = tan γ", "sd", "slope γ (°)"]
-            .map(String::from)
-            .to_vec();
-        let rows: Vec<Vec<String>> = lab
-            .slope
-            .keys
-            .iter()
-            .zip(&lab.slope.values)
-            .map(|(hz, v)| {
-                let d = describe(v);
-                vec![
-                    f(*hz, 1),
-                    d.n.to_string(),
-                    f(d.mean, 3),
-                    f(d.sd, 3),
-                    f(d.mean.atan().to_degrees(), 2),
-                ]
-            })
-            .collect();
-        tables.push(("slope-friction.csv".into(), csv(&head, &rows)));
-        blocks.push(Block::Table(head, rows));
-    }
-    if let Some(m) = &lab.model {
-        let mut series = vec![
-            Series {
-                name: "tail (model)".into(),
-                style: Style::Line,
-                points: m.friction.iter().map(|p| (p.0, p.1, 0.0)).collect(),
-            },
-            Series {
-                name: "legs (eq. 13)".into(),
-                style: Style::Line,
-                points: m.friction.iter().map(|p| (p.0, p.2, 0.0)).collect(),
-            },
-        ];
-        let pairs: Vec<(f64, f64, f64)> = lab
-            .open
-            .keys
-            .iter()
-            .filter_map(|&hz| Some((lab.slope.mean_at(hz)?, lab.open.mean_at(hz)?, 0.0)))
-            .collect();
-        if !pairs.is_empty() {
-            series.push(Series {
-                name: "this run: open loop at measured mu".into(),
-                style: Style::Circles,
-                points: pairs,
-            });
-        }
-        figure(
-            &mut blocks,
-            "fig08-friction.svg",
-            Plot {
-                title: "Yaw rate after 150 ms against friction".into(),
-                x_label: "friction coefficient mu".into(),
-                y_label: "yaw rate (°/s)".into(),
-                series,
-            },
-            "Fig. 8: the model's tail and the legs' limit over friction, with this run's open-loop means at the friction its slope protocol measured.",
-        );
-    }
-
-    // Free fall.
-    blocks.push(Block::Heading(2, "Free fall (IV-A, Fig. 9)".into()));
-    if lab.free_fall.is_empty() {
-        blocks.push(Block::Para(
-            "Not measured: the run has no free-fall protocol.".into(),
-        ));
-    } else {
-        let d = describe(&lab.free_fall);
-        blocks.push(Block::Para(format!(
-            "{} trials: mean yaw rate {:.1} °/s (sd {:.1}, 95 % CI ± {:.1}); the model gives {}; the paper measured 447 °/s against its model's 530 °/s.",
-            d.n, d.mean, d.sd, d.ci95, lab.model.as_ref().map_or("–".into(), |m| format!("{:.1} °/s", m.free_fall))
-        )));
-    }
-
-    // Fig. 10 and the t-tests.
-    blocks.push(Block::Heading(
-        2,
-        "Open-loop turns by leg frequency (IV-B, Fig. 10)".into(),
-    ));
-    if lab.open.keys.is_empty() {
-        blocks.push(Block::Para(
-            "Not measured: the run has no open-loop-battery.".into(),
-        ));
-    } else {
-        let head: Vec<String> = [
-            "leg frequency (Hz)",
-            "n",
-            "mean (°/s)",
-            "sd",
-            "se",
-            "95 % CI ±",
-            "model (°/s)",
-            "model error (%)",
-        ]
-        .map(String::from)
-        .to_vec();
-        let rows: Vec<Vec<String>> = lab
-            .open
-            .keys
-            .iter()
-            .zip(&lab.open.values)
-            .map(|(hz, v)| {
-                let d = describe(v);
-                let p = lab.predictions.iter().find(|p| p.0 == *hz);
-                vec![
-                    f(*hz, 1),
-                    d.n.to_string(),
-                    f(d.mean, 1),
-                    f(d.sd, 1),
-                    f(d.se, 1),
-                    f(d.ci95, 1),
-                    p.map_or("–".into(), |p| f(p.1, 1)),
-                    p.map_or("–".into(), |p| f(p.2, 1)),
-                ]
-            })
-            .collect();
-        tables.push(("open-loop.csv".into(), csv(&head, &rows)));
-        blocks.push(Block::Table(head, rows));
-        let measured = lab
-            .open
-            .keys
-            .iter()
-            .zip(&lab.open.values)
-            .map(|(hz, v)| {
-                let d = describe(v);
-                (*hz, d.mean, d.sd)
-            })
-            .collect();
-        let mut series = vec![Series {
-            name: "measured (±1 sd)".into(),
-            style: Style::SquaresWithBars,
-            points: measured,
-        }];
-        if !lab.predictions.is_empty() {
-            series.push(Series {
-                name: "model at measured mu".into(),
-                style: Style::Circles,
-                points: lab.predictions.iter().map(|p| (p.0, p.1, 0.0)).collect(),
-            });
-        }
-        figure(
-            &mut blocks,
-            "fig10-open-loop.svg",
-            Plot {
-                title: "Open-loop yaw rate by leg frequency".into(),
-                x_label: "leg frequency (Hz)".into(),
-                y_label: "mean yaw rate over 150 ms (°/s)".into(),
-                series,
-            },
-            "Fig. 10: mean body yaw rate over the 150 ms flick (squares, ±1 sd) and the model's prediction from the measured friction (circles).",
-        );
-        let hz = &lab.open.keys;
-        let mut pairs = Vec::new();
-        for i in 0..hz.len() {
-            for j in i + 1..hz.len() {
-                if let Some(p) = lab.ttest_p(hz[i], hz[j]) {
-                    pairs.push((i, j, p));
-                }
-            }
-        }
-        let adjusted = holm(&pairs.iter().map(|p| p.2).collect::<Vec<_>>());
-        let mut head = vec!["Hz".to_string()];
-        head.extend(hz.iter().map(|h| f(*h, 1)));
-        let rows: Vec<Vec<String>> = (0..hz.len())
-            .map(|i| {
-                let mut row = vec![f(hz[i], 1)];
-                for j in 0..hz.len() {
-                    let cell = pairs
-                        .iter()
-                        .position(|p| (p.0, p.1) == (i.min(j), i.max(j)))
-                        .map_or(String::new(), |k| {
-                            let p = pairs[k].2;
-                            format!(
-                                "{}{}",
-                                f(p, 3),
-                                if p < 0.05 {
-                                    if adjusted[k] < 0.05 { " **" } else { " *" }
-                                } else {
-                                    ""
-                                }
-                            )
-                        });
-                    row.push(cell);
-                }
-                row
-            })
-            .collect();
-        blocks.push(Block::Para("Student's two-sample t-tests (pooled variance) between leg frequencies: two-sided p-values; * p < 0.05, ** also after Holm's correction for all pairs.".into()));
-        tables.push(("ttest.csv".into(), csv(&head, &rows)));
-        blocks.push(Block::Table(head, rows));
-    }
-
-    // Table I and Fig. 13.
-    blocks.push(Block::Heading(
-        2,
-        "Closed-loop turns (V-B, Table I, Fig. 13)".into(),
-    ));
-    if lab.closed.keys.is_empty() {
-        blocks.push(Block::Para(
-            "Not measured: the run has no closed-loop-battery.".into(),
-        ));
-    } else {
-        let trials: Vec<&Value> = lab
-            .events
-            .iter()
-            .filter(|e| e["event"] == "trial_done" && e["kind"] == "closed-loop-battery")
-            .collect();
-        let head: Vec<String> = [
-            "commanded (°)",
-            "n",
-            "RMS error (°)",
-            "mean error (°)",
-            "sd",
-            "stop hits",
-            "paper RMS (°)",
-        ]
-        .map(String::from)
-        .to_vec();
-        let paper = |c: f64| match c as i64 {
-            30 => "3.8",
-            60 => "4.5",
-            90 => "13.2",
-            _ => "–",
-        };
-        let rows: Vec<Vec<String>> = lab
-            .closed
-            .keys
-            .iter()
-            .zip(&lab.closed.values)
-            .map(|(c, v)| {
-                let d = describe(v);
-                let hits = trials
-                    .iter()
-                    .filter(|e| e["command_deg"].as_f64() == Some(*c) && e["hit_stop"] == true)
-                    .count();
-                vec![
-                    f(*c, 0),
-                    d.n.to_string(),
-                    f(rms(v), 2),
-                    f(d.mean, 2),
-                    f(d.sd, 2),
-                    hits.to_string(),
-                    paper(*c).into(),
-                ]
-            })
-            .collect();
-        tables.push(("table1.csv".into(), csv(&head, &rows)));
-        blocks.push(Block::Table(head, rows));
-        let turned = |hit: bool| -> Vec<(f64, f64, f64)> {
-            trials
-                .iter()
-                .filter(|e| (e["hit_stop"] == true) == hit)
-                .filter_map(|e| {
-                    Some((
-                        e["command_deg"].as_f64()?,
-                        e["extra"]["turned_deg"].as_f64()?,
-                        0.0,
-                    ))
-                })
-                .collect()
-        };
-        let top = lab.closed.keys.iter().cloned().fold(0.0, f64::max);
-        let series = vec![
-            Series {
-                name: "commanded".into(),
-                style: Style::Line,
-                points: vec![(0.0, 0.0, 0.0), (top, top, 0.0)],
-            },
-            Series {
-                name: "final angle".into(),
-                style: Style::Circles,
-                points: turned(false),
-            },
-            Series {
-                name: "final angle, tail hit its stop".into(),
-                style: Style::Crosses,
-                points: turned(true),
-            },
-        ];
-        figure(
-            &mut blocks,
-            "fig13-closed-loop.svg",
-            Plot {
-                title: "Final body angle against command".into(),
-                x_label: "commanded turn (°)".into(),
-                y_label: "turn at the end of control (°)".into(),
-                series,
-            },
-            "Fig. 13: each trial's turn at the end of the 0.33 s control window; crosses mark trials whose tail hit its stop.",
-        );
-    }
-
-    // Tail step.
-    blocks.push(Block::Heading(2, "Tail position step (V-A)".into()));
-    if lab.steps.is_empty() {
-        blocks.push(Block::Para(
-            "Not measured: the run has no tail-step protocol.".into(),
-        ));
-    } else {
-        let s = describe(&lab.steps.iter().map(|s| s.0).collect::<Vec<_>>());
-        let e = describe(&lab.steps.iter().map(|s| s.1).collect::<Vec<_>>());
-        blocks.push(Block::Para(format!("{} steps: 5 % settling time {:.3} s (sd {:.3}), steady-state error {:.2}° (sd {:.2}); the paper: 0.46 s and 2.2°.", s.n, s.mean, s.sd, e.mean, e.sd)));
-        let first = lab
-            .events
-            .iter()
-            .find(|e| e["event"] == "trial_done" && e["kind"] == "tail-step")
-            .and_then(|e| e["file"].as_str().map(String::from));
-        if let Some(text) = first.and_then(|file| std::fs::read_to_string(dir.join(file)).ok()) {
-            let mut lines = text.lines();
-            let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-            let col = |name: &str| header.iter().position(|h| h.starts_with(name));
-            if let (Some(t), Some(a)) = (col("timestamp"), col("tailAngle")) {
-                let rows: Vec<Vec<f64>> = lines
-                    .map(|l| l.split(',').filter_map(|c| c.parse().ok()).collect())
-                    .collect();
-                let t0 = rows.first().and_then(|r| r.get(t)).copied().unwrap_or(0.0);
-                let points = rows
-                    .iter()
-                    .filter_map(|r| Some((r.get(t)? - t0, *r.get(a)?, 0.0)))
-                    .collect();
-                figure(
-                    &mut blocks,
-                    "tail-step.svg",
-                    Plot {
-                        title: "Tail angle through a step".into(),
-                        x_label: "time (s)".into(),
-                        y_label: "tail encoder angle (°)".into(),
-                        series: vec![Series {
-                            name: "first trial".into(),
-                            style: Style::Line,
-                            points,
-                        }],
-                    },
-                    "The tail position loop's response to a 90° step (first trial).",
-                );
-            }
-        }
-    }
-
-    // The model's section III numbers.
-    if let Some(m) = &lab.model {
-        blocks.push(Block::Heading(
-            2,
-            "The model for this robot (section III)".into(),
-        ));
-        let motor = if fitted_motor(dir, &lab.events).is_some() {
-            "the motor fitted by this run's sweep"
-        } else {
-            "the robot file's motor"
-        };
-        blocks.push(Block::Para(format!(
-            "With {motor}: free fall {:.1} °/s; tail and legs cross at mu = {} ({} °/s); best end mass {:.2} g ({:.1} % of it at the design); {:.1} % of the best at the design length, {:+.1} % when doubled.",
-            m.free_fall,
-            m.crossover.map_or("–".into(), |c| f(c.0, 3)),
-            m.crossover.map_or("–".into(), |c| f(c.1, 1)),
-            m.mass_optimum_g, m.mass_fraction, m.length_fraction, m.length_gain
-        )));
-    }
-    if lab.params.is_none() {
-        blocks.push(Block::Para("The robot's description could not be loaded from the run's station file, so there are no model predictions.".into()));
-    }
+    crate::sections::motor(&lab, dir, &mut out);
+    crate::sections::friction(&lab, &mut out);
+    crate::sections::free_fall(&lab, &mut out);
+    crate::sections::open_loop(&lab, &mut out);
+    crate::sections::closed_loop(&lab, &mut out);
+    crate::sections::tail_step(&lab, dir, &mut out);
+    crate::sections::model(&lab, dir, &mut out);
 
     let mut written = Vec::new();
     let write = |name: &str, text: &str| -> Result<std::path::PathBuf, ReportError> {
@@ -778,6 +363,11 @@ pub fn write_report(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
         })?;
         Ok(path)
     };
+    let Out {
+        blocks,
+        figures,
+        tables,
+    } = out;
     for (file, svg) in &figures {
         write(&format!("figures/{file}"), svg)?;
     }

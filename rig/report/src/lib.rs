@@ -10,6 +10,7 @@ pub mod doc;
 pub mod lab;
 pub mod motor;
 pub mod paper;
+mod sections;
 pub mod svg;
 
 use std::path::{Path, PathBuf};

@@ -13,6 +13,7 @@
 pub mod commands;
 pub mod magtrol;
 pub mod payload;
+pub mod segments;
 pub mod telemetry;
 pub mod xbee;
 

@@ -1,0 +1,211 @@
+//! The dyno-sweep protocol inside a run: the dynamometer connected (twin or
+//! serial port), each point's readings journaled as the next begins, the
+//! readings file written whole at the end, and the brake released on an
+//! interruption. Split from `runner`, which calls [`run_sweep`].
+
+use crate::protocols::dyno_sweep::{self, DynoSweep, SweepReading};
+use crate::runner::{Context, ProtocolResult, RunError, cancelled, store_error};
+use crate::station::{DynoLocation, Station};
+use crate::store::RunStore;
+use rig_devices::transport::{BoxedStream, open_serial};
+use rig_devices::{Dsp6001, Dynamometer, DynoLink};
+use rig_emulator::{DynoTwin, DynoTwinConfig, serve_dyno};
+use serde_json::json;
+use std::sync::{Arc, Mutex};
+
+/// Connect the station's dynamometer.
+async fn connect_dyno(station: &Station, seed: u64) -> Result<Dsp6001<BoxedStream>, RunError> {
+    let role = station.dynamometer.as_ref().ok_or_else(|| {
+        RunError::Station(format!(
+            "station {} ({}) has no [dynamometer], which a dyno-sweep needs",
+            station.name,
+            station.source.display()
+        ))
+    })?;
+    let stream: BoxedStream = match &role.location {
+        DynoLocation::Emulated {
+            seed: own,
+            faults,
+            motor,
+        } => {
+            let physics = motor.electrical.expect("checked when the station loaded");
+            let mut config = DynoTwinConfig::new(physics);
+            config.seed = own ^ seed.rotate_left(32);
+            let twin = Arc::new(Mutex::new(DynoTwin::new(config)));
+            let (host, bench) = tokio::io::duplex(4096);
+            tokio::spawn(serve_dyno(bench, twin, *faults));
+            Box::new(host)
+        }
+        DynoLocation::Serial(port) => Box::new(open_serial(&port.port, port.baud)?),
+    };
+    Ok(Dsp6001::new(stream, DynoLink::default()))
+}
+
+/// The readings of a sweep as CSV, units in the header.
+pub fn readings_csv(sweep: &DynoSweep, readings: &[SweepReading]) -> Vec<u8> {
+    let unit = sweep.unit.name();
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let setpoint = format!("setpoint (rpm or {unit})");
+    let torque_unit = format!("torque_{unit}");
+    let _ = w.write_record([
+        "point",
+        "mode",
+        setpoint.as_str(),
+        "reading",
+        "time_s",
+        "speed_rpm",
+        "torque_N_m",
+        torque_unit.as_str(),
+        "direction",
+        "ramp_rate_rpm_s",
+    ]);
+    for r in readings {
+        let _ = w.write_record([
+            r.point.to_string(),
+            r.mode.name().to_string(),
+            r.setpoint.to_string(),
+            r.reading.to_string(),
+            format!("{:.3}", r.time_s),
+            r.speed_rpm.to_string(),
+            format!("{:.6e}", r.torque),
+            format!("{:.6}", r.torque / sweep.unit.newton_metres()),
+            format!("{:?}", r.direction),
+            sweep.ramp_rate_rpm_s.to_string(),
+        ]);
+    }
+    w.into_inner().unwrap_or_default()
+}
+
+/// Put readings in the journal, one event per point.
+fn journal_readings(
+    store: &mut RunStore,
+    protocol: &str,
+    readings: &[SweepReading],
+) -> std::io::Result<()> {
+    let mut start = 0;
+    while start < readings.len() {
+        let point = readings[start].point;
+        let end = readings[start..]
+            .iter()
+            .position(|r| r.point != point)
+            .map_or(readings.len(), |n| start + n);
+        let rows: Vec<_> = readings[start..end]
+            .iter()
+            .map(|r| {
+                json!([
+                    r.reading,
+                    r.time_s,
+                    r.speed_rpm,
+                    r.torque,
+                    format!("{:?}", r.direction)
+                ])
+            })
+            .collect();
+        store.record(
+            "dyno_point",
+            json!({"protocol": protocol, "point": point, "mode": readings[start].mode.name(),
+                   "setpoint": readings[start].setpoint, "readings": rows,
+                   "columns": ["reading", "time_s", "speed_rpm", "torque_N_m", "direction"]}),
+        )?;
+        start = end;
+    }
+    Ok(())
+}
+
+/// The file a dyno sweep's readings go to, inside the run.
+pub fn readings_file(protocol: &str) -> String {
+    format!("{protocol}/dyno-readings.csv")
+}
+
+/// Run a dyno sweep: readings to the journal point by point and to the
+/// readings file at the end, the brake released on any stop.
+pub(crate) async fn run_sweep(
+    cx: &mut Context<'_, '_>,
+    sweep: &DynoSweep,
+) -> Result<ProtocolResult, RunError> {
+    let dir = cx.dir();
+    let mut dyno = connect_dyno(cx.station, cx.seed).await?;
+    let points = sweep.points().len();
+    cx.observer
+        .protocol_started(&sweep.name, "dyno-sweep", points);
+    let readings = Arc::new(Mutex::new(Vec::<SweepReading>::new()));
+    let collected = readings.clone();
+    let mut on_reading =
+        move |r: &SweepReading| collected.lock().expect("readings").push(r.clone());
+    let name = sweep.name.clone();
+    // Each point's readings reach the journal as the next point begins, so a
+    // crash loses at most the point in hand.
+    let journaled = readings.clone();
+    let mut written = 0usize;
+    let mut journal_error = None;
+    let store = &mut *cx.store;
+    let observer = &mut *cx.observer;
+    let mut on_point = |i: usize, total: usize, what: &str| {
+        observer.step(&name, i, total, what);
+        let all = journaled.lock().expect("readings");
+        if let Err(e) = journal_readings(store, &name, &all[written..]) {
+            journal_error.get_or_insert(e);
+        }
+        written = all.len();
+    };
+    let mut cancel = cx.cancel.clone();
+    let result = tokio::select! {
+        biased;
+        _ = cancelled(&mut cancel) => None,
+        r = dyno_sweep::run(&mut dyno, sweep, &mut on_point, &mut on_reading) => Some(r),
+    };
+    if let Some(e) = journal_error {
+        return Err(store_error(&dir)(e));
+    }
+    let taken = readings.lock().expect("readings").clone();
+    journal_readings(cx.store, &sweep.name, &taken[written..]).map_err(store_error(&dir))?;
+    let path = cx
+        .store
+        .write_atomic(&readings_file(&sweep.name), &readings_csv(sweep, &taken))
+        .map_err(store_error(&dir))?;
+    let Some(result) = result else {
+        let released = dyno.release().await.is_ok();
+        let safety = if released {
+            "released the dynamometer brake"
+        } else {
+            "brake release FAILED: release it by hand"
+        };
+        cx.record(
+            "interrupted",
+            json!({"during": sweep.name, "brake_released": released}),
+        )?;
+        return Err(RunError::Interrupted {
+            during: format!("{} (dyno sweep)", sweep.name),
+            safety: safety.into(),
+            dir,
+        });
+    };
+    match result {
+        Ok(identity) => {
+            cx.record(
+                "protocol_done",
+                json!({"protocol": sweep.name, "kind": "dyno-sweep", "device": identity,
+                       "readings": taken.len(), "file": path.strip_prefix(&dir).unwrap_or(&path),
+                       "ramp_rate_rpm_s": sweep.ramp_rate_rpm_s, "torque_unit": sweep.unit.name()}),
+            )?;
+            cx.observer.protocol_finished(&sweep.name, true);
+            Ok(ProtocolResult {
+                name: sweep.name.clone(),
+                kind: "dyno-sweep".into(),
+                summary: format!("{} readings at {points} points", taken.len()),
+            })
+        }
+        Err(e) => {
+            cx.record(
+                "protocol_failed",
+                json!({"protocol": sweep.name, "kind": "dyno-sweep", "error": e.to_string(), "readings": taken.len()}),
+            )?;
+            cx.observer.protocol_finished(&sweep.name, false);
+            Err(RunError::Protocol {
+                protocol: sweep.name.clone(),
+                message: format!("stopped at {e}; {} readings kept", taken.len()),
+                dir,
+            })
+        }
+    }
+}
