@@ -3,42 +3,12 @@
 //! resumed loses and repeats nothing and ends equal to an uninterrupted run;
 //! Ctrl-C mid-trial stops the robot first.
 
+mod common;
+use common::*;
+
 use serde_json::Value;
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn rig() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rig"));
-    c.current_dir(ROOT);
-    c
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rig-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn only_dir(out: &Path) -> PathBuf {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(out)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    dirs[0].clone()
-}
-
-fn journal(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("journal.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
-}
 
 /// Mean result of a protocol's trials matching `keep`.
 fn mean(events: &[Value], protocol: &str, keep: impl Fn(&Value) -> bool) -> (f64, usize) {
@@ -53,7 +23,7 @@ fn mean(events: &[Value], protocol: &str, keep: impl Fn(&Value) -> bool) -> (f64
 #[test]
 fn the_paper_campaign_gives_results_of_the_papers_size() {
     let out = scratch("paper");
-    let run = rig()
+    let run = rig_command()
         .args([
             "run",
             "protocols/paper.toml",
@@ -146,7 +116,7 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
     let campaign = out.join("battery.toml");
     std::fs::write(&campaign, BATTERY).unwrap();
     let runs = out.join("runs");
-    let mut child = rig()
+    let mut child = rig_command()
         .args([
             "run",
             campaign.to_str().unwrap(),
@@ -179,7 +149,7 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
         before.len()
     );
 
-    let resumed = rig()
+    let resumed = rig_command()
         .args(["run", "--resume", dir.to_str().unwrap(), "--quiet"])
         .output()
         .unwrap();
@@ -197,7 +167,7 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
     );
 
     let whole = out.join("whole");
-    let uninterrupted = rig()
+    let uninterrupted = rig_command()
         .args([
             "run",
             campaign.to_str().unwrap(),
@@ -226,7 +196,7 @@ fn ctrl_c_mid_trial_stops_the_robot_first() {
     let campaign = out.join("turn.toml");
     std::fs::write(&campaign, "name = \"turn\"\n[[protocol]]\nkind = \"closed-loop-battery\"\ncommands_deg = [30]\ntrials = 1\nrun_s = 3.0\n").unwrap();
     let runs = out.join("runs");
-    let child = rig()
+    let child = rig_command()
         .args([
             "run",
             campaign.to_str().unwrap(),

@@ -4,14 +4,15 @@
 //! malformed or hostile requests each get a 4xx JSON error and the daemon
 //! keeps serving; a daemon with a token refuses requests without it.
 
+mod common;
+use common::*;
+
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 struct Daemon {
     child: Child,
@@ -78,13 +79,6 @@ fn post(url: &str, body: Value) -> (u16, Value) {
         status,
         serde_json::from_str(&text).unwrap_or(Value::String(text)),
     )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rig-daemon-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn campaign(dir: &Path, name: &str, body: &str) -> String {

@@ -4,42 +4,13 @@
 //! naming the point; and the sweep runs through a PTY against
 //! `rig emulate dyno --pty`.
 
+mod common;
+use common::*;
+
 use rig_campaign::load_motor;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn rig(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .expect("rig runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rig-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// The single run directory under `out`.
-fn run_dir(out: &Path) -> PathBuf {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(out)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    dirs[0].clone()
-}
 
 fn station_with_faults(dir: &Path, faults: &str) -> PathBuf {
     let path = dir.join("station.toml");
@@ -65,7 +36,7 @@ fn fit_recovers_the_twins_true_curve_within_three_percent() {
     ]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("fitted motor: plateau"), "{stdout}");
-    let dir = run_dir(&out);
+    let dir = only_dir(&out);
     let fitted = load_motor(&dir.join("tail-motor/fitted-motor.toml"))
         .expect("the fit is a valid motor file");
     let truth = load_motor(&Path::new(ROOT).join("fixtures/motors/didel-superslicks-7mm.toml"))
@@ -129,7 +100,7 @@ fn an_alarm_stops_the_sweep_keeps_the_readings_and_names_the_point() {
         stderr.contains("alarm flagged") && stderr.contains("brake released"),
         "{stderr}"
     );
-    let dir = run_dir(&runs);
+    let dir = only_dir(&runs);
     let readings = std::fs::read_to_string(dir.join("tail-motor/dyno-readings.csv")).unwrap();
     let rows = readings.lines().count() - 1;
     assert!(
@@ -212,7 +183,7 @@ fn the_sweep_runs_through_a_pty_against_the_emulated_dyno() {
         "a serial station runs on the wall clock: {stderr}"
     );
     assert!(stdout.contains("18 readings at 6 points"), "{stdout}");
-    let dir = run_dir(&runs);
+    let dir = only_dir(&runs);
     let fitted = load_motor(&dir.join("tail-motor/fitted-motor.toml")).unwrap();
     let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
     assert!(

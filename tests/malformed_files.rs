@@ -4,23 +4,10 @@
 //! say. A station naming a port that does not exist fails the same way when
 //! the run opens it.
 
+mod common;
+use common::*;
+
 use std::collections::BTreeMap;
-use std::process::Command;
-
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn rig(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 #[test]
 fn every_malformed_file_gets_one_located_line_and_exit_2() {

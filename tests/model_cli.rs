@@ -2,21 +2,10 @@
 //! fixture, checked against the paper's model figures (issue 2's targets),
 //! plus snapshots of the tables a researcher reads.
 
-use serde_json::Value;
-use std::process::Command;
+mod common;
+use common::*;
 
-fn rig(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the rig binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
+use serde_json::Value;
 
 fn json(args: &[&str]) -> Value {
     let mut all = args.to_vec();

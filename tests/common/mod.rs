@@ -1,0 +1,59 @@
+//! Helpers the integration tests share: run the built binary from the
+//! repository's root, make a scratch folder, find a run's directory and read
+//! its journal. Each test binary uses some of them, hence the allow.
+#![allow(dead_code)]
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The repository's root (where the fixtures and protocols are).
+pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// `rig ARGS` from the root: exit code, standard output, standard error.
+pub fn rig(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("the rig binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The rig binary as a command to set up further, from the root.
+pub fn rig_command() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rig"));
+    c.current_dir(ROOT);
+    c
+}
+
+/// A fresh, empty scratch folder for this test process.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rig-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The single run directory under `out`.
+pub fn only_dir(out: &Path) -> PathBuf {
+    let dirs: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs[0].clone()
+}
+
+/// A run's journal events (lines that do not parse are skipped).
+pub fn journal(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("journal.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
