@@ -11,6 +11,8 @@ const RIGHT: f64 = 20.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 55.0;
 const COLOURS: [&str; 5] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
+/// Width of the legend beside the plot, so it never covers the data.
+const LEGEND: f64 = 230.0;
 
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,9 +113,15 @@ impl Plot {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {W} {H}" width="{W}" height="{H}" font-family="sans-serif" font-size="12">"#
+            r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {} {H}" width="{}" height="{H}" font-family="sans-serif" font-size="12">"#,
+            W + LEGEND,
+            W + LEGEND
         );
-        let _ = writeln!(s, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
+        let _ = writeln!(
+            s,
+            r#"<rect width="{}" height="{H}" fill="white"/>"#,
+            W + LEGEND
+        );
         let _ = writeln!(
             s,
             r#"<text x="{}" y="22" text-anchor="middle" font-size="14">{}</text>"#,
@@ -221,7 +229,7 @@ impl Plot {
                 }
             }
             let ly = TOP + 6.0 + 16.0 * i as f64;
-            let lx = W - RIGHT - 170.0;
+            let lx = W + 4.0;
             let _ = writeln!(
                 s,
                 r#"<rect x="{lx:.1}" y="{:.1}" width="10" height="10" fill="{}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
