@@ -46,15 +46,10 @@ pub fn journal(dir: &Path) -> Result<Vec<serde_json::Value>, ReportError> {
     if !path.is_file() {
         return Err(ReportError::NotARun(dir.to_path_buf()));
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| ReportError::File {
-        path: path.clone(),
+    rig_campaign::runner::read_journal(dir).map_err(|e| ReportError::File {
+        path,
         message: e.to_string(),
-    })?;
-    // A line cut short by a crash is skipped: every line before it stands.
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
+    })
 }
 
 /// Write everything a run's data supports; returns what was written.
