@@ -118,6 +118,29 @@ pub fn protocol_table<T: for<'de> Deserialize<'de>>(
     })
 }
 
+impl Campaign {
+    /// Whether `station` has every device the protocols need; the error
+    /// names the protocol, the device and the station.
+    pub fn check_station(&self, station: &crate::station::Station) -> Result<(), String> {
+        for p in &self.protocols {
+            let (role, missing) = if p.spec.needs_robot() {
+                ("robot", station.robot.is_none())
+            } else {
+                ("dynamometer", station.dynamometer.is_none())
+            };
+            if missing {
+                return Err(format!(
+                    "protocol {} needs a {role} but station {} ({}) has no [{role}]",
+                    p.name,
+                    station.name,
+                    station.source.display()
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Parse and validate a campaign from `text`; `path` names it and anchors
 /// the relative paths inside it.
 pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError> {

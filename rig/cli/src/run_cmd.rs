@@ -152,7 +152,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         (None, None) => bail!("give a campaign file, or --resume DIR"),
     };
-    check_roles(&campaign, &station)?;
+    campaign
+        .check_station(&station)
+        .map_err(anyhow::Error::msg)?;
     let options = RunOptions {
         out_root: args.out.clone(),
         seed: Some(seed),
@@ -218,29 +220,6 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         ExitCode::from(1)
     })
-}
-
-/// Every protocol's device is on the station.
-fn check_roles(campaign: &Campaign, station: &Station) -> Result<()> {
-    for p in &campaign.protocols {
-        if p.spec.needs_robot() && station.robot.is_none() {
-            bail!(
-                "protocol {} needs a robot but station {} ({}) has no [robot]",
-                p.name,
-                station.name,
-                station.source.display()
-            );
-        }
-        if !p.spec.needs_robot() && station.dynamometer.is_none() {
-            bail!(
-                "protocol {} needs a dynamometer but station {} ({}) has no [dynamometer]",
-                p.name,
-                station.name,
-                station.source.display()
-            );
-        }
-    }
-    Ok(())
 }
 
 /// The per-condition table; returns the limits that were exceeded.

@@ -157,21 +157,8 @@ async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection
         Ok(s) => s,
         Err(e) => return error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
     };
-    for p in &campaign.protocols {
-        let missing = if p.spec.needs_robot() {
-            station.robot.is_none()
-        } else {
-            station.dynamometer.is_none()
-        };
-        if missing {
-            return error(
-                StatusCode::UNPROCESSABLE_ENTITY,
-                format!(
-                    "protocol {} needs a device that station {} does not have",
-                    p.name, station.name
-                ),
-            );
-        }
+    if let Err(message) = campaign.check_station(&station) {
+        return error(StatusCode::UNPROCESSABLE_ENTITY, message);
     }
     let job = Job {
         id,
