@@ -42,7 +42,7 @@ pub struct ModelFigures {
 pub fn model_figures(params: &RobotParams) -> ModelFigures {
     let flick = Flick::paper(params);
     let free_fall = studies::tail_flick(params, &Ground::FREE_FALL, &flick).mean_yaw_rate / DEG;
-    let mus: Vec<f64> = (0..=30).map(|i| f64::from(i) * 0.02).collect();
+    let mus = studies::friction_grid();
     let points = studies::friction_sweep(params, &mus, &flick);
     let crossover = studies::crossover(&points).map(|(m, r)| (m, r / DEG));
     let friction = points
@@ -50,7 +50,7 @@ pub fn model_figures(params: &RobotParams) -> ModelFigures {
         .map(|p| (p.mu, p.tail / DEG, p.legs / DEG))
         .collect();
     let ground = Ground::FREE_FALL;
-    let masses: Vec<f64> = (1..=40).map(|i| f64::from(i) * 0.5e-3).collect();
+    let masses = studies::end_mass_grid();
     let mass = studies::sensitivity(params, TailDesign::EndMass, &masses, &ground, &flick);
     let at_mass = studies::design_yaw_rate(
         params,
@@ -59,8 +59,7 @@ pub fn model_figures(params: &RobotParams) -> ModelFigures {
         &ground,
         &flick,
     );
-    let mut lengths: Vec<f64> = (1..=20).map(|i| f64::from(i) * 0.02).collect();
-    lengths.extend([0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.25, 1.5, 1.75, 2.0]);
+    let lengths = studies::length_grid();
     let length = studies::sensitivity(params, TailDesign::Length, &lengths, &ground, &flick);
     let l = params.tail.length;
     let at_l = studies::design_yaw_rate(params, TailDesign::Length, l, &ground, &flick);

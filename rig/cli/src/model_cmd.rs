@@ -16,25 +16,58 @@ use std::process::ExitCode;
 
 const DEG: f64 = PI / 180.0;
 
-/// The paper's statements about its model (section III, Figs. 6–9), set
-/// beside the model's results.
+/// The paper's statements about its model (section III, Figs. 6–9), as
+/// `fixtures/paper.toml` records them, set beside the model's results.
 mod paper {
+    fn claim(id: &str) -> f64 {
+        rig_report::paper::claims()
+            .into_iter()
+            .find(|c| c.id == id)
+            .map(|c| c.value)
+            .unwrap_or_else(|| {
+                panic!("fixtures/paper.toml has claim {id} (the model_cli tests use each one)")
+            })
+    }
     /// Free fall, model: mean yaw rate over 150 ms, °/s (IV-A, Fig. 9).
-    pub const FREE_FALL_MODEL_DEG_S: f64 = 530.0;
+    pub fn free_fall_model() -> f64 {
+        claim("free-fall-model")
+    }
     /// Free fall, measured on the robot, °/s (IV-A).
-    pub const FREE_FALL_MEASURED_DEG_S: f64 = 447.0;
-    /// Fig. 8: where tail and legs cross, and at what yaw rate.
-    pub const CROSSOVER_MU: f64 = 0.22;
-    pub const CROSSOVER_DEG_S: f64 = 240.0;
-    /// Fig. 8 at μ = 0.5.
-    pub const TAIL_AT_HALF_DEG_S: f64 = 10.0;
-    pub const LEGS_AT_HALF_DEG_S: f64 = 540.0;
-    /// Fig. 6: best end mass, and the share of the best at 4 g.
-    pub const MASS_OPTIMUM_G: f64 = 7.0;
-    pub const MASS_FRACTION_AT_DESIGN: f64 = 0.96;
-    /// Fig. 7: the share of the best at 10.2 cm, and the gain from doubling.
-    pub const LENGTH_FRACTION_AT_DESIGN: f64 = 0.84;
-    pub const LENGTH_GAIN_WHEN_DOUBLED: f64 = 0.17;
+    pub fn free_fall_measured() -> f64 {
+        claim("free-fall-measured")
+    }
+    /// Fig. 8: where tail and legs cross.
+    pub fn crossover_mu() -> f64 {
+        claim("fig8-crossover-mu")
+    }
+    /// Fig. 8: the yaw rate there, °/s.
+    pub fn crossover_rate() -> f64 {
+        claim("fig8-crossover-rate")
+    }
+    /// Fig. 8: the tail at μ = 0.5, °/s.
+    pub fn tail_at_half() -> f64 {
+        claim("fig8-tail-0.5")
+    }
+    /// Fig. 8: the legs at μ = 0.5, °/s.
+    pub fn legs_at_half() -> f64 {
+        claim("fig8-legs-0.5")
+    }
+    /// Fig. 6: best end mass, g.
+    pub fn mass_optimum_g() -> f64 {
+        claim("fig6-optimum")
+    }
+    /// Fig. 6: share of the best at the 4 g design, as a fraction.
+    pub fn mass_fraction_at_design() -> f64 {
+        claim("fig6-design") / 100.0
+    }
+    /// Fig. 7: share of the best at 10.2 cm, as a fraction.
+    pub fn length_fraction_at_design() -> f64 {
+        claim("fig7-design") / 100.0
+    }
+    /// Fig. 7: gain from doubling the length, as a fraction.
+    pub fn length_gain_when_doubled() -> f64 {
+        claim("fig7-doubled") / 100.0
+    }
 }
 
 /// The model studies.
@@ -157,14 +190,14 @@ fn freefall(args: &StudyArgs) -> Result<()> {
     t.row(vec![
         "mean body yaw rate (°/s)".into(),
         format!("{:.1}", out.mean_yaw_rate / DEG),
-        format!("{:.0}", paper::FREE_FALL_MODEL_DEG_S),
-        versus(out.mean_yaw_rate / DEG, paper::FREE_FALL_MODEL_DEG_S),
+        format!("{:.0}", paper::free_fall_model()),
+        versus(out.mean_yaw_rate / DEG, paper::free_fall_model()),
     ]);
     t.row(vec![
         "  (measured on the robot)".into(),
         String::new(),
-        format!("{:.0}", paper::FREE_FALL_MEASURED_DEG_S),
-        versus(out.mean_yaw_rate / DEG, paper::FREE_FALL_MEASURED_DEG_S),
+        format!("{:.0}", paper::free_fall_measured()),
+        versus(out.mean_yaw_rate / DEG, paper::free_fall_measured()),
     ]);
     t.row(vec![
         "body yaw rate at the end (°/s)".into(),
@@ -201,7 +234,7 @@ fn freefall(args: &StudyArgs) -> Result<()> {
 
 fn friction(args: &StudyArgs) -> Result<()> {
     let (robot, flick) = load(args)?;
-    let mus: Vec<f64> = (0..=30).map(|i| f64::from(i) * 0.02).collect();
+    let mus = studies::friction_grid();
     let points = studies::friction_sweep(&robot.params, &mus, &flick);
     let cross = studies::crossover(&points);
     if args.json {
@@ -227,14 +260,14 @@ fn friction(args: &StudyArgs) -> Result<()> {
             c.row(vec![
                 "crossover friction coefficient".into(),
                 format!("{mu:.3}"),
-                format!("{:.2}", paper::CROSSOVER_MU),
-                versus(mu, paper::CROSSOVER_MU),
+                format!("{:.2}", paper::crossover_mu()),
+                versus(mu, paper::crossover_mu()),
             ]);
             c.row(vec![
                 "crossover yaw rate (°/s)".into(),
                 format!("{:.1}", rate / DEG),
-                format!("{:.0}", paper::CROSSOVER_DEG_S),
-                versus(rate / DEG, paper::CROSSOVER_DEG_S),
+                format!("{:.0}", paper::crossover_rate()),
+                versus(rate / DEG, paper::crossover_rate()),
             ]);
         }
         None => c.row(vec!["crossover".into(), "none in 0..0.6".into()]),
@@ -243,8 +276,8 @@ fn friction(args: &StudyArgs) -> Result<()> {
         c.row(vec![
             "tail at mu = 0 (°/s)".into(),
             format!("{:.1}", p.tail / DEG),
-            format!("{:.0}", paper::FREE_FALL_MODEL_DEG_S),
-            versus(p.tail / DEG, paper::FREE_FALL_MODEL_DEG_S),
+            format!("{:.0}", paper::free_fall_model()),
+            versus(p.tail / DEG, paper::free_fall_model()),
         ]);
         c.row(vec![
             "legs at mu = 0 (°/s)".into(),
@@ -257,14 +290,14 @@ fn friction(args: &StudyArgs) -> Result<()> {
         c.row(vec![
             "tail at mu = 0.5 (°/s)".into(),
             format!("{:.1}", p.tail / DEG),
-            format!("{:.0}", paper::TAIL_AT_HALF_DEG_S),
-            versus(p.tail / DEG, paper::TAIL_AT_HALF_DEG_S),
+            format!("{:.0}", paper::tail_at_half()),
+            versus(p.tail / DEG, paper::tail_at_half()),
         ]);
         c.row(vec![
             "legs at mu = 0.5 (°/s)".into(),
             format!("{:.1}", p.legs / DEG),
-            format!("{:.0}", paper::LEGS_AT_HALF_DEG_S),
-            versus(p.legs / DEG, paper::LEGS_AT_HALF_DEG_S),
+            format!("{:.0}", paper::legs_at_half()),
+            versus(p.legs / DEG, paper::legs_at_half()),
         ]);
     }
     print!(
@@ -284,7 +317,7 @@ fn friction(args: &StudyArgs) -> Result<()> {
 fn tail_mass(args: &SensitivityArgs) -> Result<()> {
     let (robot, flick) = load(&args.study)?;
     let ground = check_mu(args.mu)?;
-    let grid: Vec<f64> = (1..=40).map(|i| f64::from(i) * 0.5e-3).collect();
+    let grid = studies::end_mass_grid();
     let design = robot.params.tail.end_mass;
     let s = studies::sensitivity(&robot.params, TailDesign::EndMass, &grid, &ground, &flick);
     let at_design = s.fraction_of_optimum(studies::design_yaw_rate(
@@ -319,16 +352,16 @@ fn tail_mass(args: &SensitivityArgs) -> Result<()> {
     c.row(vec![
         "optimum end mass (g)".into(),
         format!("{:.2}", s.optimum * 1e3),
-        format!("{:.0}", paper::MASS_OPTIMUM_G),
-        versus(s.optimum * 1e3, paper::MASS_OPTIMUM_G),
+        format!("{:.0}", paper::mass_optimum_g()),
+        versus(s.optimum * 1e3, paper::mass_optimum_g()),
     ]);
     c.row(vec![
         format!("share of the optimum at {:.1} g", design * 1e3),
         format!("{:.1} %", at_design * 100.0),
-        format!("{:.0} %", paper::MASS_FRACTION_AT_DESIGN * 100.0),
+        format!("{:.0} %", paper::mass_fraction_at_design() * 100.0),
         format!(
             "{:+.1} points",
-            (at_design - paper::MASS_FRACTION_AT_DESIGN) * 100.0
+            (at_design - paper::mass_fraction_at_design()) * 100.0
         ),
     ]);
     print!(
@@ -350,10 +383,7 @@ fn tail_mass(args: &SensitivityArgs) -> Result<()> {
 fn tail_length(args: &SensitivityArgs) -> Result<()> {
     let (robot, flick) = load(&args.study)?;
     let ground = check_mu(args.mu)?;
-    // Every 2 cm up to 40 cm, then coarser out to 2 m: the optimum of a
-    // long tail on a torque-limited motor can lie far out.
-    let mut grid: Vec<f64> = (1..=20).map(|i| f64::from(i) * 0.02).collect();
-    grid.extend([0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.25, 1.5, 1.75, 2.0]);
+    let grid = studies::length_grid();
     let design = robot.params.tail.length;
     let s = studies::sensitivity(&robot.params, TailDesign::Length, &grid, &ground, &flick);
     let rate =
@@ -387,19 +417,19 @@ fn tail_length(args: &SensitivityArgs) -> Result<()> {
     c.row(vec![
         format!("share of the optimum at {:.1} cm", design * 1e2),
         format!("{:.1} %", at_design * 100.0),
-        format!("{:.0} %", paper::LENGTH_FRACTION_AT_DESIGN * 100.0),
+        format!("{:.0} %", paper::length_fraction_at_design() * 100.0),
         format!(
             "{:+.1} points",
-            (at_design - paper::LENGTH_FRACTION_AT_DESIGN) * 100.0
+            (at_design - paper::length_fraction_at_design()) * 100.0
         ),
     ]);
     c.row(vec![
         format!("gain from doubling to {:.1} cm", 2.0 * design * 1e2),
         format!("{:+.1} %", gain * 100.0),
-        format!("{:+.0} %", paper::LENGTH_GAIN_WHEN_DOUBLED * 100.0),
+        format!("{:+.0} %", paper::length_gain_when_doubled() * 100.0),
         format!(
             "{:+.1} points",
-            (gain - paper::LENGTH_GAIN_WHEN_DOUBLED) * 100.0
+            (gain - paper::length_gain_when_doubled()) * 100.0
         ),
     ]);
     c.row(vec![

@@ -108,6 +108,24 @@ pub fn tail_flick(params: &RobotParams, ground: &Ground, flick: &Flick) -> Flick
     }
 }
 
+/// The Fig. 8 sweep's friction coefficients: 0 to 0.6 in steps of 0.02.
+pub fn friction_grid() -> Vec<f64> {
+    (0..=30).map(|i| f64::from(i) * 0.02).collect()
+}
+
+/// The Fig. 6 sweep's end masses, kg: 0.5 g to 20 g in steps of 0.5 g.
+pub fn end_mass_grid() -> Vec<f64> {
+    (1..=40).map(|i| f64::from(i) * 0.5e-3).collect()
+}
+
+/// The Fig. 7 sweep's tail lengths, m: every 2 cm to 40 cm, then coarser out
+/// to 2 m, since a long tail's optimum on a torque-limited motor lies far out.
+pub fn length_grid() -> Vec<f64> {
+    let mut grid: Vec<f64> = (1..=20).map(|i| f64::from(i) * 0.02).collect();
+    grid.extend([0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.25, 1.5, 1.75, 2.0]);
+    grid
+}
+
 /// One friction coefficient of the Fig. 8 sweep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrictionPoint {
