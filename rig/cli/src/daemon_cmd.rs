@@ -3,7 +3,7 @@
 //! `RIG_DAEMON` (default http://127.0.0.1:7878), with `--token` or
 //! `RIG_DAEMON_TOKEN` when it needs one.
 
-use crate::emulate_cmd::shutdown_signal;
+use crate::signals::shutdown_signal;
 use crate::table::Table;
 use anyhow::{Context, Result, bail};
 use clap::Args;

@@ -4,6 +4,7 @@
 //! The PTY's path goes alone on the first line of standard output; what is
 //! being served goes to standard error.
 
+use crate::signals::shutdown_signal;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use rig_campaign::fixtures::{load_layout, load_robot};
@@ -215,22 +216,4 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
     serve_on_pty(&what, move |master| async move {
         serve_robot(master, Arc::new(Mutex::new(twin)), options).await
     })
-}
-
-/// Ctrl-C or SIGTERM.
-pub async fn shutdown_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .expect("installing a SIGTERM handler");
-        tokio::select! {
-            _ = ctrl_c => {},
-            _ = term.recv() => {},
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = ctrl_c.await;
-    }
 }

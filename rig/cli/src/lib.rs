@@ -7,6 +7,7 @@ mod daemon_cmd;
 mod emulate_cmd;
 mod model_cmd;
 mod run_cmd;
+mod signals;
 mod table;
 
 use clap::{Parser, Subcommand};

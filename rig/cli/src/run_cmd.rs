@@ -4,7 +4,7 @@
 //! directory. Ctrl-C or SIGTERM stops the robot and releases the brake
 //! before the command exits, and says so. `rig check FILE` validates.
 
-use crate::emulate_cmd::shutdown_signal;
+use crate::signals::shutdown_signal;
 use crate::table::Table;
 use anyhow::{Context, Result, bail};
 use clap::Args;
