@@ -319,15 +319,14 @@ where
 mod tests {
     use super::*;
 
+    /// The tail motor as the shipped fixture's [electrical] section gives it.
     fn tail_motor() -> DcMotor {
-        DcMotor {
-            supply_voltage: 3.857,
-            winding_resistance: 6.586,
-            torque_constant: 1.56e-3,
-            current_limit: 0.5,
-            coulomb_friction: 1.2e-5,
-            viscous_friction: 0.0005e-3 / (1000.0 * RPM),
-        }
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/motors/didel-superslicks-7mm.toml");
+        rig_campaign::load_motor(&path)
+            .expect("the fixture loads")
+            .electrical
+            .expect("the fixture has [electrical]")
     }
 
     fn settle(twin: &mut DynoTwin, ms: u32) {
