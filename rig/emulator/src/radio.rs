@@ -93,7 +93,8 @@ impl Radio {
                 TxOutcome::NoAck
             };
             if frame_id != 0 {
-                self.queue_now(Frame::TxStatus { frame_id, outcome }, now_ms);
+                // At once: it comes from the host's own radio, not the robot.
+                self.queue(Frame::TxStatus { frame_id, outcome }, now_ms);
             }
             if outcome == TxOutcome::Success
                 && let Ok(p) = Payload::decode(&data)
@@ -121,11 +122,6 @@ impl Radio {
         };
         let delay = self.faults.reply_delay.as_millis() as u64;
         self.queue(frame, now_ms + delay);
-    }
-
-    /// A TX status goes out at once: it comes from the host's own radio.
-    fn queue_now(&mut self, frame: Frame, now_ms: u64) {
-        self.queue(frame, now_ms);
     }
 
     fn queue(&mut self, frame: Frame, at_ms: u64) {
