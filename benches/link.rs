@@ -19,7 +19,11 @@ use std::time::{Duration, Instant};
 fn twin_config() -> TwinConfig {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let robot = load_robot(&root.join("fixtures/robots/taylroach.toml"), None).unwrap();
-    TwinConfig::new(robot.params, Layout::builtin("taylroach-v1").unwrap())
+    TwinConfig::new(
+        robot.params,
+        robot.twin,
+        Layout::builtin("taylroach-v1").unwrap(),
+    )
 }
 
 /// A twin whose flash already holds `samples` samples.

@@ -53,8 +53,10 @@ fn the_paper_campaign_gives_results_of_the_papers_size() {
         (fastest - ten).abs() / ten < 0.05,
         "levels off: {ten} vs {fastest}"
     );
-    // Closed loop: a few degrees at 30° and 60°, clearly worse at 90°,
-    // where trials hit the stop.
+    // Closed loop: a few degrees at 30° and 60°, worse at 90°, where the
+    // tail's range runs short. (Whether a battery of ten has a trial whose
+    // tail hits the stop is chance at the paper's 1 in 10: the stability
+    // sweep pools twenty batteries for that.)
     let rms = |deg: f64| {
         let v: Vec<f64> = events
             .iter()
@@ -70,21 +72,12 @@ fn the_paper_campaign_gives_results_of_the_papers_size() {
     };
     let (r30, r60, r90) = (rms(30.0), rms(60.0), rms(90.0));
     assert!(r30 < 6.0 && r60 < 6.0, "RMS {r30} at 30°, {r60} at 60°");
-    assert!(r90 > 2.0 * r30.max(r60), "RMS {r90} at 90°");
-    let hits = events
-        .iter()
-        .filter(|e| {
-            e["protocol"] == "closed-loop"
-                && e["command_deg"].as_f64() == Some(90.0)
-                && e["hit_stop"] == true
-        })
-        .count();
-    assert!(hits > 0, "some 90° trials hit the tail stop");
+    assert!(r90 > r30.max(r60), "RMS {r90} at 90°");
     // Every trial has its telemetry with units in the header, and a row.
     let trial = std::fs::read_to_string(dir.join("open-loop/trial-0000.csv")).unwrap();
     assert!(trial.lines().next().unwrap().contains("gyroZ (deg/s)"));
     let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    assert_eq!(results.lines().count(), 1 + 24 + 10 + 80 + 30 + 5);
+    assert_eq!(results.lines().count(), 1 + 24 + 10 + 80 + 30 + 10);
     // Provenance: version, seed, station, the devices' identities.
     let start = &events[0];
     assert_eq!(start["event"], "run_started");

@@ -101,12 +101,27 @@ fn a_run_without_some_protocols_reports_the_rest() {
         .lines()
         .find(|l| l.contains("open-loop yaw rate at 10 Hz"))
         .unwrap();
-    assert!(row.ends_with("| not measured |"), "{row}");
+    assert!(row.contains("| not measured |"), "{row}");
     let row = md
         .lines()
         .find(|l| l.contains("RMS heading error of 30°"))
         .unwrap();
-    assert!(row.ends_with("| not measured |"), "{row}");
+    assert!(row.contains("| not measured |"), "{row}");
+    // Model figures of the robot file are no measurement of this run: the
+    // headline counts held-out measurements only, and a run that measured
+    // none of them says so.
+    let headline = md
+        .lines()
+        .find(|l| l.starts_with("Held-out predictions measured on the robot"))
+        .unwrap();
+    assert!(
+        headline.starts_with("Held-out predictions measured on the robot: 0 of "),
+        "{headline}"
+    );
+    assert!(
+        headline.contains(" consistent, 0 inconsistent,"),
+        "{headline}"
+    );
     assert!(md.contains("Not measured: the run has no open-loop-battery."));
     std::fs::remove_dir_all(out).ok();
 }

@@ -2,6 +2,8 @@
 //! predictions over data the campaign stored; below `report`, which renders
 //! them, and above `model`, whose predictions it compares with measurement.
 //!
+//! - [`calibrate`]: `rig calibrate`, fitting a robot file's declared unknowns
+//!   to measured means by least squares on the twin.
 //! - [`motor_fit`]: the piecewise-linear torque–speed fit of a dynamometer
 //!   sweep (the paper's Fig. 5), with residuals and confidence intervals.
 //! - [`sweep`]: a sweep's readings from the run store, averaged per point.
@@ -11,6 +13,7 @@
 //! - [`trials`]: what a trial's telemetry measures (yaw rate over the
 //!   actuation, heading error, tail step response): the campaign's evaluator.
 
+pub mod calibrate;
 pub mod motor_fit;
 pub mod predict;
 pub mod results;

@@ -4,7 +4,7 @@
 //! two-sided p-values; and Holm's correction for testing every pair of leg
 //! frequencies. Distributions come from `statrs`.
 
-use statrs::distribution::{ContinuousCDF, StudentsT};
+use statrs::distribution::{Beta, ContinuousCDF, StudentsT};
 
 /// A sample described.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,6 +101,88 @@ pub fn welch_t(a: &[f64], b: &[f64]) -> TTest {
     }
 }
 
+/// An estimate with its two-sided 95 % interval and its one-sided 95 %
+/// limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// The estimate.
+    pub value: f64,
+    /// Lower end of the two-sided 95 % interval.
+    pub low: f64,
+    /// Upper end of the two-sided 95 % interval.
+    pub high: f64,
+    /// One-sided 95 % lower limit.
+    pub lower: f64,
+    /// One-sided 95 % upper limit.
+    pub upper: f64,
+}
+
+/// The mean of `x` with Student's t intervals (n − 1 degrees of freedom);
+/// `None` for fewer than two observations.
+pub fn mean_interval(x: &[f64]) -> Option<Interval> {
+    if x.len() < 2 {
+        return None;
+    }
+    let d = describe(x);
+    let one = t_quantile(0.95, (d.n - 1) as f64) * d.se;
+    Some(Interval {
+        value: d.mean,
+        low: d.mean - d.ci95,
+        high: d.mean + d.ci95,
+        lower: d.mean - one,
+        upper: d.mean + one,
+    })
+}
+
+/// The RMS of `errors` with intervals: Student's t interval of the mean
+/// squared error, square-rooted (clamped at zero).
+pub fn rms_interval(errors: &[f64]) -> Option<Interval> {
+    let squares: Vec<f64> = errors.iter().map(|e| e * e).collect();
+    let m = mean_interval(&squares)?;
+    let root = |v: f64| v.max(0.0).sqrt();
+    Some(Interval {
+        value: rms(errors),
+        low: root(m.low),
+        high: root(m.high),
+        lower: root(m.lower),
+        upper: root(m.upper),
+    })
+}
+
+/// The share `k / n` with Clopper–Pearson (exact binomial) intervals.
+pub fn proportion_interval(k: usize, n: usize) -> Option<Interval> {
+    if n == 0 || k > n {
+        return None;
+    }
+    let (k, n) = (k as f64, n as f64);
+    let quantile = |p: f64, a: f64, b: f64| {
+        Beta::new(a, b)
+            .expect("positive shape parameters")
+            .inverse_cdf(p)
+    };
+    let lower_at = |alpha: f64| {
+        if k == 0.0 {
+            0.0
+        } else {
+            quantile(alpha, k, n - k + 1.0)
+        }
+    };
+    let upper_at = |alpha: f64| {
+        if k == n {
+            1.0
+        } else {
+            quantile(1.0 - alpha, k + 1.0, n - k)
+        }
+    };
+    Some(Interval {
+        value: k / n,
+        low: lower_at(0.025),
+        high: upper_at(0.025),
+        lower: lower_at(0.05),
+        upper: upper_at(0.05),
+    })
+}
+
 /// Holm's step-down adjustment of `p` (in the input order).
 pub fn holm(p: &[f64]) -> Vec<f64> {
     let m = p.len();
@@ -118,6 +200,34 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Clopper–Pearson limits are where the binomial tail reaches α: for 1
+    /// of 10 the lower limit solves `1 − (1 − L)^10 = α` (closed form) and
+    /// the upper `(1 − U)^10 + 10 U (1 − U)^9 = α`, solved here by bisection
+    /// in plain Python: 0.0025285785 (α = 0.025), 0.4450161170 (0.025),
+    /// 0.3941633024 (0.05); for 0 of 10, `(1 − U)^10 = 0.025` gives
+    /// 0.3084971078.
+    #[test]
+    fn clopper_pearson_matches_scipy() {
+        let i = proportion_interval(1, 10).unwrap();
+        assert!((i.low - 0.002528578).abs() < 1e-8, "{i:?}");
+        assert!((i.high - 0.445016117).abs() < 1e-8, "{i:?}");
+        assert!((i.upper - 0.3941633024).abs() < 1e-8, "{i:?}");
+        assert!((i.lower - 0.0051161969).abs() < 1e-8, "{i:?}");
+        let none = proportion_interval(0, 10).unwrap();
+        assert_eq!(none.low, 0.0);
+        assert!((none.high - 0.3084971078).abs() < 1e-8, "{none:?}");
+        assert!(proportion_interval(1, 0).is_none());
+    }
+
+    #[test]
+    fn rms_interval_holds_the_rms() {
+        let e = [3.0, -4.0, 5.0, -2.0, 4.5];
+        let i = rms_interval(&e).unwrap();
+        assert!((i.value - rms(&e)).abs() < 1e-12);
+        assert!(i.low < i.value && i.value < i.high);
+        assert!(i.low <= i.lower && i.upper <= i.high);
+    }
 
     /// Student's sleep data (Cushny and Peebles 1905, analysed by "Student"
     /// 1908), as R ships it in `datasets::sleep`: extra hours of sleep under

@@ -9,7 +9,7 @@
 //! (or, for a step, jumps towards the target). Yaw comes from the firmware's
 //! forward-Euler integral of the gyro (`yawAngle`), interpolated in time.
 
-use rig_campaign::protocols::{Evaluator, Measure, RobotTrial, TrialResult};
+use rig_campaign::protocols::{Evaluator, GYRO_DEADBAND_DEG, Measure, RobotTrial, TrialResult};
 use rig_model::RobotParams;
 use rig_wire::{Layout, Sample};
 
@@ -32,8 +32,16 @@ fn at(times: &[f64], values: &[f64], t: f64) -> Option<f64> {
     Some(values[i] + f * (values[i + 1] - values[i]))
 }
 
-/// Time the command starts to hold past `threshold` (% effort, sign given),
-/// half a sample before the first sample that shows it.
+/// The firmware's control period, s (its loops run at 1 kHz): a sample
+/// stamped `t` shows the command that acted over the tick `(t − 1 ms, t]`.
+const CONTROL_PERIOD_S: f64 = 1e-3;
+
+/// Time the command starts to hold past `threshold` (% effort, sign given).
+///
+/// The first sample that shows it, stamped `t_i`, says the command acted
+/// over the tick ending at `t_i` at the latest; the sample before, `t_{i−1}`,
+/// that it had not yet. So it started somewhere in `[t_{i−1}, t_i − 1 ms]`,
+/// and the middle of that is the estimate with no bias.
 fn onset(times: &[f64], command: &[f64], threshold: f64) -> Option<f64> {
     let past = |v: f64| {
         if threshold < 0.0 {
@@ -44,12 +52,57 @@ fn onset(times: &[f64], command: &[f64], threshold: f64) -> Option<f64> {
     };
     let i =
         (0..command.len().saturating_sub(1)).find(|&i| past(command[i]) && past(command[i + 1]))?;
-    let half = if i > 0 {
-        0.5 * (times[i] - times[i - 1])
-    } else {
-        0.0
+    if i == 0 {
+        return Some(times[0] - CONTROL_PERIOD_S);
+    }
+    Some(0.5 * (times[i - 1] + times[i] - CONTROL_PERIOD_S))
+}
+
+/// When a gyro turn of `command` degrees got where: the first time it came
+/// within the deadband (`reach_time_s`), the first time it passed half the
+/// command (`half_time_s`), and the time of its largest turn inside the
+/// control window (`peak_time_s`), each from the actuation's start `start`,
+/// interpolated between samples. A turn that never got there has no entry.
+fn turn_timing(
+    times: &[f64],
+    yaw: &[f64],
+    start: f64,
+    window: f64,
+    y0: f64,
+    command: f64,
+) -> Vec<(String, f64)> {
+    let inside: Vec<(f64, f64)> = times
+        .iter()
+        .zip(yaw)
+        .filter(|(t, _)| **t >= start && **t <= start + window)
+        .map(|(t, y)| (*t - start, (*y - y0) * command.signum()))
+        .collect();
+    let first_past = |level: f64| {
+        let mut last = (0.0, 0.0);
+        for &(t, turned) in &inside {
+            if turned >= level {
+                let f = if turned > last.1 {
+                    (level - last.1) / (turned - last.1)
+                } else {
+                    1.0
+                };
+                return Some(last.0 + f.clamp(0.0, 1.0) * (t - last.0));
+            }
+            last = (t, turned);
+        }
+        None
     };
-    Some(times[i] - half)
+    let mut out = Vec::new();
+    if let Some(t) = first_past(command.abs() - GYRO_DEADBAND_DEG) {
+        out.push(("reach_time_s".into(), t));
+    }
+    if let Some(t) = first_past(command.abs() / 2.0) {
+        out.push(("half_time_s".into(), t));
+    }
+    if let Some(&(t, _)) = inside.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+        out.push(("peak_time_s".into(), t));
+    }
+    out
 }
 
 impl Evaluator for PaperTrials {
@@ -96,18 +149,22 @@ impl Evaluator for PaperTrials {
                 let lowest = times
                     .iter()
                     .zip(&tail)
-                    .filter(|(t, _)| **t >= start && **t <= start + w + 0.05)
+                    // Only the control window counts: what the tail does
+                    // after the firmware lets go is no part of the turn.
+                    .filter(|(t, _)| **t >= start && **t <= start + w)
                     .map(|(_, a)| *a)
                     .fold(f64::INFINITY, f64::min);
                 let command_deg = trial.condition.command_deg.unwrap_or(0.0);
+                let mut extra = vec![
+                    ("turned_deg".into(), turned),
+                    ("lowest_tail_deg".into(), lowest),
+                ];
+                extra.extend(turn_timing(&times, &yaw, start, w, y0, command_deg));
                 Ok(TrialResult {
                     value: turned - command_deg,
                     unit: "deg".into(),
                     hit_stop: Some(lowest <= stop + 1.5),
-                    extra: vec![
-                        ("turned_deg".into(), turned),
-                        ("lowest_tail_deg".into(), lowest),
-                    ],
+                    extra,
                 })
             }
             Measure::TailStep => {
@@ -168,6 +225,148 @@ mod tests {
         let cmd = [0.0, -100.0, 0.0, -100.0, -100.0];
         let times = [0.0, 0.1, 0.2, 0.3, 0.4];
         // A single sample is not a held effort; two in a row are.
-        assert!((onset(&times, &cmd, -50.0).unwrap() - 0.25).abs() < 1e-12);
+        assert!((onset(&times, &cmd, -50.0).unwrap() - 0.2495).abs() < 1e-12);
+    }
+
+    /// The first flick-onset estimate took the first sample at full effort
+    /// less half a sample period and landed late by about half a control
+    /// tick on average, and by up to a whole sample: every flick rate was
+    /// measured over a window that missed the slow start.
+    #[test]
+    fn flick_onset_is_unbiased_over_every_phase_of_the_sampling() {
+        // The firmware: 1 kHz ticks, a sample every 1000/150 ms stamped with
+        // its tick; a command that starts acting at the start of tick k
+        // (time k − 1 ms) shows in the first sample stamped k or later.
+        let mut errors = Vec::new();
+        for k in 200..207u32 {
+            let mut times = Vec::new();
+            let mut command = Vec::new();
+            let mut phase = 1000u32;
+            for tick in 1..400u32 {
+                phase += 150;
+                if phase >= 1000 {
+                    phase -= 1000;
+                    times.push(f64::from(tick) * 1e-3);
+                    command.push(if tick >= k { -100.0 } else { 0.0 });
+                }
+            }
+            let truth = f64::from(k - 1) * 1e-3;
+            errors.push(onset(&times, &command, -50.0).unwrap() - truth);
+        }
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        assert!(mean.abs() < 0.3e-3, "mean bias {mean} s: {errors:?}");
+        assert!(
+            errors.iter().all(|e| e.abs() <= 3.5e-3),
+            "within half the longest gap between samples: {errors:?}"
+        );
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+    use rig_campaign::protocols::Condition;
+    use std::path::Path;
+
+    fn robot() -> RobotParams {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
+        rig_campaign::load_robot(&path, None).unwrap().params
+    }
+
+    /// A 60° turn's telemetry: gyro control from 0.3 s for 0.33 s, the tail
+    /// swinging down from 125° at 800 °/s until it reaches `lowest`, then
+    /// held; the body turning 60° over the window.
+    fn turn(lowest: f64) -> (Layout, Vec<Sample>) {
+        let layout = Layout::builtin("taylroach-v1").unwrap();
+        let samples = (0..225)
+            .map(|i| {
+                let t = f64::from(i) / 150.0;
+                let mut values = vec![0.0; layout.fields.len()];
+                let mut set = |name: &str, v: f64| values[layout.position(name).unwrap()] = v;
+                let since = (t - 0.3).max(0.0);
+                set("timestamp", t);
+                set(
+                    "tailCmd",
+                    if (0.3..0.63).contains(&t) {
+                        -100.0
+                    } else {
+                        0.0
+                    },
+                );
+                set("tailAngle", (125.0 - 800.0 * since).max(lowest));
+                set("yawAngle", (since / 0.33).min(1.0) * 60.0);
+                Sample { values }
+            })
+            .collect();
+        (layout, samples)
+    }
+
+    fn trial() -> RobotTrial {
+        RobotTrial {
+            index: 0,
+            condition: Condition {
+                leg_hz: Some(10.0),
+                command_deg: Some(60.0),
+                repeat: 0,
+            },
+            airborne: false,
+            reset_tail: None,
+            moves: Vec::new(),
+            tail: Vec::new(),
+            samples: 225,
+            duration: std::time::Duration::from_millis(1500),
+            measure: Measure::TurnError,
+            window_s: 0.33,
+        }
+    }
+
+    /// The first stop-hit detector looked 50 ms past the 0.33 s control
+    /// window, and counted a tail that coasted to its stop after the
+    /// firmware let go as a turn that ran out of range.
+    #[test]
+    fn a_stop_reached_after_the_control_window_is_not_a_hit() {
+        let p = robot();
+        let stop = -p.tail.stop_max.to_degrees();
+        // The tail passes 125 − 800 × 0.33 = −139 only after the window
+        // when it is allowed that far; held at `stop` it gets there at
+        // (125 − stop) / 800 s after the start.
+        let reach = (125.0 - stop) / 800.0;
+        assert!(reach < 0.33, "this tail reaches the stop inside the window");
+        let (layout, inside) = turn(stop);
+        let r = PaperTrials
+            .evaluate(&trial(), &layout, &inside, &p)
+            .unwrap();
+        assert_eq!(r.hit_stop, Some(true));
+        // A tail that stops 10° short inside the window and only creeps to
+        // the stop afterwards.
+        let (layout, mut late) = turn(stop + 10.0);
+        for s in late.iter_mut() {
+            let t = s.values[layout.position("timestamp").unwrap()];
+            if t > 0.3 + 0.33 + 0.01 {
+                s.values[layout.position("tailAngle").unwrap()] = stop;
+            }
+        }
+        let r = PaperTrials.evaluate(&trial(), &layout, &late, &p).unwrap();
+        assert_eq!(r.hit_stop, Some(false));
+    }
+
+    #[test]
+    fn turn_timings_are_measured_from_the_start_of_control() {
+        let p = robot();
+        let (layout, samples) = turn(-100.0);
+        let r = PaperTrials
+            .evaluate(&trial(), &layout, &samples, &p)
+            .unwrap();
+        let get = |k: &str| r.extra.iter().find(|e| e.0 == k).map(|e| e.1);
+        // 60° over 0.33 s, linear: half at 0.165 s, within 5° at 0.3025 s,
+        // give or take the onset's half-sample uncertainty (3.3 ms; here the
+        // turn starts on a sample, so the onset lands 3.8 ms early).
+        assert!((get("half_time_s").unwrap() - 0.165).abs() < 0.005, "{r:?}");
+        assert!(
+            (get("reach_time_s").unwrap() - 0.3025).abs() < 0.005,
+            "{r:?}"
+        );
+        assert!(r.value.abs() < 1.0, "{r:?}");
     }
 }

@@ -7,6 +7,7 @@
 //! would be valid.
 
 use crate::location::LineColumn;
+use rig_emulator::robot::{GroundModel, TwinPhysics};
 use rig_model::{DcMotor, MotorCurve, RobotParams, TailParams};
 use serde::Deserialize;
 use std::f64::consts::PI;
@@ -64,10 +65,29 @@ pub struct Robot {
     pub name: String,
     /// Its physical parameters, SI.
     pub params: RobotParams,
+    /// What its emulated twin is like beyond the model (the `[twin]` table;
+    /// the defaults where the file has none).
+    pub twin: TwinPhysics,
+    /// The parameters the file declares unknown, for `rig calibrate`.
+    pub unknowns: Vec<Unknown>,
     /// The motor it uses.
     pub motor: Motor,
     /// The file it came from.
     pub source: PathBuf,
+}
+
+/// A parameter of a robot file that calibration may fit: its dotted key in
+/// the file and the range it must stay in, in the key's own unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Unknown {
+    /// Dotted key, e.g. `drivetrain.efficiency`.
+    pub key: String,
+    /// Lowest and highest value allowed.
+    pub bounds: [f64; 2],
+    /// The file's current value.
+    pub value: f64,
+    /// Why it is unknown / what it stands for (the file's `why`).
+    pub why: String,
 }
 
 /// A validated motor description.
@@ -92,6 +112,47 @@ struct RawRobot {
     body: RawBody,
     tail: RawTail,
     drivetrain: RawDrivetrain,
+    twin: Option<RawTwin>,
+    #[serde(default)]
+    unknown: Vec<RawUnknown>,
+    calibration: Option<toml::Table>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawUnknown {
+    key: Spanned<String>,
+    bounds: Spanned<[f64; 2]>,
+    why: Option<String>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+struct RawTwin {
+    command_lag_ms: Option<Spanned<f64>>,
+    tail_deadzone: Option<Spanned<f64>>,
+    gyro_noise_deg_s: Option<Spanned<f64>>,
+    gyro_bias_deg_s: Option<Spanned<f64>>,
+    battery_spread: Option<Spanned<f64>>,
+    held_rate_deg_s: Option<Spanned<f64>>,
+    leg_lag_s: Option<Spanned<f64>>,
+    stride_cm: Option<Spanned<f64>>,
+    ground: Option<RawGround>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+struct RawGround {
+    mu_standing: Option<Spanned<f64>>,
+    mu_running: Option<Spanned<f64>>,
+    decay_hz: Option<Spanned<f64>>,
+    trial_spread: Option<Spanned<f64>>,
+    slip_per_cycle_mm: Option<Spanned<f64>>,
+    flexure_stiffness_mNm_per_rad: Option<Spanned<f64>>,
+    flexure_damping_mNm_s_per_rad: Option<Spanned<f64>>,
+    gait_moment_noise_mNm: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -118,6 +179,7 @@ struct RawTail {
 struct RawDrivetrain {
     gear_ratio: Spanned<f64>,
     efficiency: Spanned<f64>,
+    back_drivable: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -348,7 +410,144 @@ pub fn relative_to(file: &Path, target: &Path) -> PathBuf {
 /// Read a robot description file and the motor file it names (relative to
 /// the robot file), or `motor_override` instead when given.
 pub fn load_robot(path: &Path, motor_override: Option<&Path>) -> Result<Robot, FixtureError> {
-    let text = read(path)?;
+    parse_robot(path, &read(path)?, motor_override)
+}
+
+/// The `[twin]` table: each key optional, the twin's default where absent.
+fn twin_physics(check: &Checker, raw: Option<&RawTwin>) -> Result<TwinPhysics, FixtureError> {
+    let empty = RawTwin::default();
+    let raw = raw.unwrap_or(&empty);
+    let d = TwinPhysics::default();
+    let value = |key: &str, v: &Option<Spanned<f64>>, default: f64, scale: f64, max: f64| match v {
+        None => Ok(default),
+        Some(v) => check.range(key, v, 0.0, true, max).map(|x| x * scale),
+    };
+    let no_ground = RawGround::default();
+    let g = raw.ground.as_ref().unwrap_or(&no_ground);
+    let dg = d.ground;
+    let ground = GroundModel {
+        mu_standing: value(
+            "twin.ground.mu_standing",
+            &g.mu_standing,
+            dg.mu_standing,
+            1.0,
+            5.0,
+        )?,
+        mu_running: value(
+            "twin.ground.mu_running",
+            &g.mu_running,
+            dg.mu_running,
+            1.0,
+            5.0,
+        )?,
+        decay_hz: match &g.decay_hz {
+            None => dg.decay_hz,
+            Some(v) => check.positive("twin.ground.decay_hz", v)?,
+        },
+        trial_spread: value(
+            "twin.ground.trial_spread",
+            &g.trial_spread,
+            dg.trial_spread,
+            1.0,
+            1.0,
+        )?,
+        slip_per_cycle_m: value(
+            "twin.ground.slip_per_cycle_mm",
+            &g.slip_per_cycle_mm,
+            dg.slip_per_cycle_m,
+            1e-3,
+            1e3,
+        )?,
+        flexure_stiffness: match &g.flexure_stiffness_mNm_per_rad {
+            None => dg.flexure_stiffness,
+            Some(v) => check.positive("twin.ground.flexure_stiffness_mNm_per_rad", v)? * 1e-3,
+        },
+        flexure_damping: value(
+            "twin.ground.flexure_damping_mNm_s_per_rad",
+            &g.flexure_damping_mNm_s_per_rad,
+            dg.flexure_damping,
+            1e-3,
+            1e3,
+        )?,
+        gait_moment_noise: value(
+            "twin.ground.gait_moment_noise_mNm",
+            &g.gait_moment_noise_mNm,
+            dg.gait_moment_noise,
+            1e-3,
+            1e3,
+        )?,
+    };
+    Ok(TwinPhysics {
+        ground,
+        command_lag_s: value(
+            "twin.command_lag_ms",
+            &raw.command_lag_ms,
+            d.command_lag_s,
+            1e-3,
+            100.0,
+        )?,
+        tail_deadzone: value(
+            "twin.tail_deadzone",
+            &raw.tail_deadzone,
+            d.tail_deadzone,
+            1.0,
+            0.99,
+        )?,
+        gyro_noise_deg_s: value(
+            "twin.gyro_noise_deg_s",
+            &raw.gyro_noise_deg_s,
+            d.gyro_noise_deg_s,
+            1.0,
+            100.0,
+        )?,
+        gyro_bias_deg_s: value(
+            "twin.gyro_bias_deg_s",
+            &raw.gyro_bias_deg_s,
+            d.gyro_bias_deg_s,
+            1.0,
+            100.0,
+        )?,
+        battery_spread: value(
+            "twin.battery_spread",
+            &raw.battery_spread,
+            d.battery_spread,
+            1.0,
+            0.2,
+        )?,
+        held_rate_deg_s: value(
+            "twin.held_rate_deg_s",
+            &raw.held_rate_deg_s,
+            d.held_rate_deg_s,
+            1.0,
+            100.0,
+        )?,
+        leg_lag_s: match &raw.leg_lag_s {
+            None => d.leg_lag_s,
+            Some(v) => check.range("twin.leg_lag_s", v, 0.001, true, 10.0)?,
+        },
+        stride_m: value("twin.stride_cm", &raw.stride_cm, d.stride_m, 1e-2, 100.0)?,
+    })
+}
+
+/// The numeric value at dotted `key` of a TOML document, if there is one.
+pub fn value_at(doc: &toml::Table, key: &str) -> Option<f64> {
+    let mut parts = key.split('.');
+    let mut item = doc.get(parts.next()?)?;
+    for part in parts {
+        item = item.as_table()?.get(part)?;
+    }
+    item.as_float()
+        .or_else(|| item.as_integer().map(|i| i as f64))
+}
+
+/// Parse and validate a robot description from `text` (read from `path`,
+/// against which its motor path is resolved).
+pub fn parse_robot(
+    path: &Path,
+    text: &str,
+    motor_override: Option<&Path>,
+) -> Result<Robot, FixtureError> {
+    let text = text.to_string();
     let raw: RawRobot = parse(path, &text)?;
     let motor_path = match motor_override {
         Some(p) => p.to_path_buf(),
@@ -387,6 +586,7 @@ pub fn load_robot(path: &Path, motor_override: Option<&Path>) -> Result<Robot, F
             )?,
         },
         gear_ratio: check.positive("drivetrain.gear_ratio", &d.gear_ratio)?,
+        back_drivable: d.back_drivable.unwrap_or(true),
         drivetrain_efficiency: check.range(
             "drivetrain.efficiency",
             &d.efficiency,
@@ -402,9 +602,37 @@ pub fn load_robot(path: &Path, motor_override: Option<&Path>) -> Result<Robot, F
         at: LineColumn { line: 1, column: 1 },
         message: e.to_string(),
     })?;
+    let twin = twin_physics(&check, raw.twin.as_ref())?;
+    let doc: toml::Table = parse(path, &text)?;
+    let mut unknowns = Vec::new();
+    for u in &raw.unknown {
+        let key = u.key.get_ref();
+        let [lo, hi] = *u.bounds.get_ref();
+        let Some(value) = value_at(&doc, key) else {
+            return Err(check.invalid(
+                u.key.span(),
+                format!("unknown.key = \"{key}\" names no number in this file: give the dotted key of one, e.g. \"drivetrain.efficiency\""),
+            ));
+        };
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && (lo..=hi).contains(&value)) {
+            return Err(check.invalid(
+                u.bounds.span(),
+                format!("unknown.bounds = [{lo}, {hi}] for {key}: give [low, high] with low < high around its value {value}"),
+            ));
+        }
+        unknowns.push(Unknown {
+            key: key.clone(),
+            bounds: [lo, hi],
+            value,
+            why: u.why.clone().unwrap_or_default(),
+        });
+    }
+    let _ = &raw.calibration;
     Ok(Robot {
         name: raw.name,
         params,
+        twin,
+        unknowns,
         motor,
         source: path.to_path_buf(),
     })

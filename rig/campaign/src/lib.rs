@@ -9,6 +9,7 @@ pub mod operator;
 pub mod plan;
 pub mod protocols;
 pub mod runner;
+pub mod simulate;
 pub mod station;
 pub mod store;
 pub mod sweep_run;

@@ -83,7 +83,8 @@ impl<'a> Bench<'a> {
         let role = self.role()?;
         match &role.location {
             RobotLocation::Emulated { seed: own, faults } => {
-                let mut config = TwinConfig::new(role.robot.params, role.layout.clone());
+                let mut config =
+                    TwinConfig::new(role.robot.params, role.robot.twin, role.layout.clone());
                 config.address = role.address;
                 config.seed = own ^ seed;
                 let twin = Arc::new(Mutex::new(RobotTwin::new(config)));

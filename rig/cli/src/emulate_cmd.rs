@@ -191,7 +191,7 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
     }
     let robot = load_robot(&args.robot, None).context("loading the robot")?;
     let layout = load_layout(&args.layout).context("loading the telemetry layout")?;
-    let mut config = TwinConfig::new(robot.params, layout);
+    let mut config = TwinConfig::new(robot.params, robot.twin, layout);
     config.address = args.addr;
     config.seed = args.seed;
     let mut twin = RobotTwin::new(config);

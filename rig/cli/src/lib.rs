@@ -3,6 +3,7 @@
 //! messages and the exit codes of DESIGN.md (0 all passed, 1 a campaign ran
 //! but something fell outside its limits, 2 usage or runtime error).
 
+mod calibrate_cmd;
 mod daemon_cmd;
 mod emulate_cmd;
 mod model_cmd;
@@ -31,6 +32,8 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Check a campaign or station file without running it.
     Check(run_cmd::CheckArgs),
+    /// Fit a robot file's declared unknowns on the twin to measured means.
+    Calibrate(calibrate_cmd::CalibrateArgs),
     /// Write the lab report of a run directory (report.md, report.html).
     Report(run_cmd::ReportArgs),
     /// Queue campaigns behind a local HTTP API.
@@ -69,6 +72,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args),
         Command::Check(args) => run_cmd::check(args),
         Command::Report(args) => run_cmd::report(args),
+        Command::Calibrate(args) => calibrate_cmd::run(args),
         Command::Daemon(args) => daemon_cmd::daemon(args),
         Command::Submit(args) => daemon_cmd::submit(args),
         Command::Status(args) => daemon_cmd::status(args),

@@ -35,12 +35,47 @@ pub struct RunArgs {
     /// campaign's).
     #[arg(long, conflicts_with = "resume")]
     seed: Option<u64>,
+    /// Run the campaign once per seed (`1..20`, both ends included, or
+    /// `3,5,8`) and write each claim's verdict share over the runs
+    /// (stability.md) beside the run directories.
+    #[arg(long, conflicts_with_all = ["resume", "seed"], value_parser = parse_seeds)]
+    seeds: Option<Seeds>,
     /// Folder for run directories.
     #[arg(long, default_value = "runs")]
     out: PathBuf,
     /// No progress bars.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// A list of seeds.
+#[derive(Debug, Clone)]
+pub struct Seeds(Vec<u64>);
+
+fn parse_seeds(text: &str) -> Result<Seeds, String> {
+    let bad = || format!("--seeds {text}: give a range like 1..20 or a list like 3,5,8");
+    let seeds: Vec<u64> = match text.split_once("..") {
+        Some((a, b)) => {
+            let (a, b): (u64, u64) = (
+                a.trim().parse().map_err(|_| bad())?,
+                b.trim().parse().map_err(|_| bad())?,
+            );
+            if a > b || b - a >= 1000 {
+                return Err(format!(
+                    "--seeds {text}: the range must run upwards and hold at most 1000 seeds"
+                ));
+            }
+            (a..=b).collect()
+        }
+        None => text
+            .split(',')
+            .map(|s| s.trim().parse().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?,
+    };
+    if seeds.is_empty() {
+        return Err(bad());
+    }
+    Ok(Seeds(seeds))
 }
 
 /// Options of `rig report`.
@@ -155,6 +190,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     campaign
         .check_station(&station)
         .map_err(anyhow::Error::msg)?;
+    if let Some(Seeds(seeds)) = &args.seeds {
+        return run_seeds(&args, &campaign, &station, seeds);
+    }
     let options = RunOptions {
         out_root: args.out.clone(),
         seed: Some(seed),
@@ -220,6 +258,76 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         ExitCode::from(1)
     })
+}
+
+/// Run `campaign` once per seed, quietly, then the stability table.
+fn run_seeds(
+    args: &RunArgs,
+    campaign: &Campaign,
+    station: &Station,
+    seeds: &[u64],
+) -> Result<ExitCode> {
+    if !station.virtual_time() {
+        bail!("--seeds runs the campaign many times: give an emulated station in virtual time");
+    }
+    let first = seeds[0];
+    let last = seeds[seeds.len() - 1];
+    let sweep = args
+        .out
+        .join(format!("{}-seeds-{first}-{last}", campaign.name));
+    std::fs::create_dir_all(&sweep).with_context(|| format!("creating {}", sweep.display()))?;
+    let mut dirs = Vec::new();
+    for (i, &seed) in seeds.iter().enumerate() {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .start_paused(true)
+            .build()
+            .context("starting the async runtime")?;
+        let options = RunOptions {
+            out_root: sweep.clone(),
+            seed: Some(seed),
+            resume: None,
+        };
+        let outcome = runtime.block_on(async {
+            let (stop, cancel) = tokio::sync::watch::channel(false);
+            tokio::spawn(async move {
+                shutdown_signal().await;
+                let _ = stop.send(true);
+            });
+            let mut quiet = Bars {
+                bar: None,
+                visible: false,
+            };
+            run_campaign(
+                campaign,
+                station,
+                &options,
+                &mut quiet,
+                &PaperTrials,
+                cancel,
+            )
+            .await
+        });
+        let outcome = match outcome {
+            Ok(o) => o,
+            Err(e) => {
+                eprintln!("rig run: seed {seed}: {e}");
+                return Ok(ExitCode::from(2));
+            }
+        };
+        let artifacts = rig_report::finish_run(&outcome.dir).context("writing the results")?;
+        let summary = artifacts
+            .iter()
+            .find(|a| a.path.ends_with("report.md"))
+            .map_or(String::new(), |a| a.summary.clone());
+        eprintln!("seed {seed} ({} of {}): {summary}", i + 1, seeds.len());
+        dirs.push(outcome.dir);
+    }
+    for a in rig_report::stability::write_stability(&dirs, seeds, &sweep)? {
+        println!("{}: {}", a.path.display(), a.summary);
+    }
+    println!("sweep directory: {}", sweep.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The per-condition table; returns the limits that were exceeded.

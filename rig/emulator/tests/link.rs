@@ -18,7 +18,11 @@ type Shared = Arc<Mutex<RobotTwin>>;
 fn twin_config(seed: u64) -> TwinConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
     let robot = rig_campaign::load_robot(&path, None).unwrap();
-    let mut c = TwinConfig::new(robot.params, Layout::builtin("taylroach-v1").unwrap());
+    let mut c = TwinConfig::new(
+        robot.params,
+        robot.twin,
+        Layout::builtin("taylroach-v1").unwrap(),
+    );
     c.seed = seed;
     c
 }

@@ -65,6 +65,18 @@ pub struct Ground {
     /// Static coefficient: how much moment the stuck body can resist before
     /// it breaks free.
     pub mu_static: f64,
+    /// Speed at which the feet already slide over the ground before any
+    /// yaw, m/s; 0 for the paper's eq. 11.
+    ///
+    /// A running robot's feet slip fore and aft with every stride. Coulomb
+    /// friction opposes a foot's whole slip velocity, so a yaw rate `θ̇`
+    /// adds a sideways slip `θ̇ r` to the slip `v` already there and only the
+    /// sideways share of the friction force resists the turn:
+    /// `M_f = −μ N r · θ̇ r / √((θ̇ r)² + v²)`. It tends to eq. 11 when the
+    /// turn is fast beside the slip and is linear in `θ̇` (no stiction at
+    /// all) when it is slow. The emulator's twin uses this; the model's
+    /// predictions keep eq. 11.
+    pub slip_speed: f64,
 }
 
 impl Ground {
@@ -72,6 +84,7 @@ impl Ground {
     pub const FREE_FALL: Ground = Ground {
         mu_kinetic: 0.0,
         mu_static: 0.0,
+        slip_speed: 0.0,
     };
 
     /// One effective coefficient for sticking and sliding alike, as the
@@ -80,7 +93,23 @@ impl Ground {
         Ground {
             mu_kinetic: mu,
             mu_static: mu,
+            slip_speed: 0.0,
         }
+    }
+
+    /// Feet that already slide at `slip_speed` (m/s) on ground of
+    /// coefficient `mu`: see [`Ground::slip_speed`].
+    pub fn sliding_feet(mu: f64, slip_speed: f64) -> Self {
+        Ground {
+            mu_kinetic: mu,
+            mu_static: mu,
+            slip_speed: slip_speed.max(0.0),
+        }
+    }
+
+    /// Whether the feet slide before any yaw (no stiction).
+    fn feet_sliding(&self) -> bool {
+        self.slip_speed > 0.0
     }
 }
 
@@ -115,6 +144,9 @@ pub enum TailContact {
     AtMinStop,
     /// Resting against the stop at `ψ = stop_max`.
     AtMaxStop,
+    /// Held where it is by a drive that cannot be back-driven (a
+    /// self-locking worm gear) while the motor has no effort.
+    Held,
 }
 
 /// The full state of the tail–body system.
@@ -257,6 +289,19 @@ impl Simulator {
         &self.params
     }
 
+    /// Set body and tail turning together at `rate` (rad/s), as a hand
+    /// that lets the robot go might.
+    pub fn spin(&mut self, rate: f64) {
+        self.state.theta_dot = rate;
+        self.state.phi_dot = rate;
+    }
+
+    /// Go on from the current state with other parameters (a trial's
+    /// battery voltage, say).
+    pub fn set_params(&mut self, params: RobotParams) {
+        *self = Simulator::new(params, self.state, self.step);
+    }
+
     /// The integration step, s.
     pub fn step_size(&self) -> f64 {
         self.step
@@ -314,6 +359,21 @@ impl Simulator {
         (f1, f2)
     }
 
+    /// The ground's moment on the body at yaw rate `theta_dot` under
+    /// contact `body`, N·m.
+    fn friction_moment(&self, body: BodyContact, theta_dot: f64, ground: &Ground) -> f64 {
+        let limit = ground.mu_kinetic * self.normal_moment_arm;
+        if ground.feet_sliding() {
+            let sideways = theta_dot * self.params.friction_radius();
+            return -limit * sideways / sideways.hypot(ground.slip_speed);
+        }
+        match body {
+            BodyContact::Stuck => 0.0,
+            BodyContact::SlidingPositive => -limit,
+            BodyContact::SlidingNegative => limit,
+        }
+    }
+
     /// Time derivative of the smooth state under fixed contacts.
     fn derivative(
         &self,
@@ -326,11 +386,7 @@ impl Simulator {
         let m = self.mass_matrix(x.theta - x.phi);
         let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
         let (f1, f2) = Self::forces_with(torque, x, &m, inputs);
-        let friction = match body {
-            BodyContact::Stuck => 0.0,
-            BodyContact::SlidingPositive => -ground.mu_kinetic * self.normal_moment_arm,
-            BodyContact::SlidingNegative => ground.mu_kinetic * self.normal_moment_arm,
-        };
+        let friction = self.friction_moment(body, x.theta_dot, ground);
         let (theta_dd, phi_dd) = match (body, tail) {
             (BodyContact::Stuck, TailContact::Free) => (0.0, f2 / m.m22),
             (BodyContact::Stuck, _) => (0.0, 0.0),
@@ -362,29 +418,35 @@ impl Simulator {
     /// holding moment exceeds static friction breaks free, a tail resting on
     /// a stop that would have to be pulled back leaves it.
     fn resolve_contacts(&mut self, inputs: &Inputs, ground: &Ground) {
+        self.hold_or_release_worm(inputs);
         let x = Smooth::of(&self.state);
         let m = self.mass_matrix(self.state.psi());
         let (f1, f2) = self.free_forces(&x, &m, inputs);
+        if ground.feet_sliding() {
+            // Feet that already slide have no stiction: the body is never
+            // stuck, and its friction is smooth in the yaw rate.
+            self.state.body = if self.state.theta_dot >= 0.0 {
+                BodyContact::SlidingPositive
+            } else {
+                BodyContact::SlidingNegative
+            };
+        }
         // Two passes: releasing one contact can change what the other needs.
         for _ in 0..2 {
+            let friction = self.friction_moment(self.state.body, x.theta_dot, ground);
             let s = &mut self.state;
             if s.tail != TailContact::Free {
                 // Stop reaction on the tail (its reaction on the body is the
                 // opposite) needed to keep ψ̈ = 0.
                 let alpha = match s.body {
                     BodyContact::Stuck => 0.0,
-                    BodyContact::SlidingPositive => {
-                        (f1 + f2 - ground.mu_kinetic * self.normal_moment_arm) / m.sum()
-                    }
-                    BodyContact::SlidingNegative => {
-                        (f1 + f2 + ground.mu_kinetic * self.normal_moment_arm) / m.sum()
-                    }
+                    _ => (f1 + f2 + friction) / m.sum(),
                 };
                 let reaction = (m.m12 + m.m22) * alpha - f2;
                 let holds = match s.tail {
                     TailContact::AtMaxStop => reaction >= 0.0,
                     TailContact::AtMinStop => reaction <= 0.0,
-                    TailContact::Free => true,
+                    TailContact::Free | TailContact::Held => true,
                 };
                 if !holds {
                     s.tail = TailContact::Free;
@@ -407,6 +469,37 @@ impl Simulator {
                     };
                 }
             }
+        }
+    }
+
+    /// A drive that cannot be back-driven locks the tail to the body the
+    /// moment its motor has no effort, and lets go when effort returns. The
+    /// lock is an internal impulse: the system's angular momentum is kept
+    /// and the relative speed goes to zero.
+    fn hold_or_release_worm(&mut self, inputs: &Inputs) {
+        if self.params.back_drivable {
+            return;
+        }
+        let s = self.state;
+        let idle = inputs.tail_effort == 0.0;
+        match (s.tail, idle) {
+            (TailContact::Held, false) => self.state.tail = TailContact::Free,
+            (TailContact::Free, true) => {
+                let m = self.mass_matrix(s.psi());
+                let rate = self.angular_momentum(&s) / m.sum();
+                let s = &mut self.state;
+                s.theta_dot = rate;
+                s.phi_dot = rate;
+                s.tail = TailContact::Held;
+                if s.body == BodyContact::Stuck && rate != 0.0 {
+                    s.body = if rate > 0.0 {
+                        BodyContact::SlidingPositive
+                    } else {
+                        BodyContact::SlidingNegative
+                    };
+                }
+            }
+            _ => {}
         }
     }
 
@@ -457,6 +550,10 @@ impl Simulator {
     /// body row alone (so the tail's share of the momentum stays right); the
     /// next step's contact check decides whether it stays stuck.
     fn stop_sliding_body_that_reversed(&mut self, ground: &Ground) {
+        if ground.feet_sliding() {
+            // Smooth friction vanishes at zero rate: nothing to catch.
+            return;
+        }
         let s = self.state;
         let reversed = match s.body {
             BodyContact::Stuck => false,

@@ -5,7 +5,7 @@
 use super::*;
 use crate::kinematics;
 use crate::motor::MotorCurve;
-use crate::params::TailParams;
+use crate::params::{GRAVITY, TailParams};
 use std::f64::consts::PI;
 
 const DEG: f64 = PI / 180.0;
@@ -29,6 +29,7 @@ fn robot() -> RobotParams {
         },
         gear_ratio: 60.0,
         drivetrain_efficiency: 0.25,
+        back_drivable: true,
         motor: MotorCurve {
             plateau_torque: 0.70e-3,
             knee_speed: 3800.0 * rpm,
@@ -304,4 +305,82 @@ fn two_runs_are_bit_identical() {
         trace
     };
     assert_eq!(run(), run());
+}
+
+/// Yaw turned by a 150 ms full-effort flick from the stop on `ground`.
+fn flick_turn(p: &RobotParams, ground: &Ground) -> f64 {
+    let mut sim = Simulator::new(*p, State::at_rest(p, 0.0, p.tail.stop_max), DEFAULT_STEP);
+    sim.run_for(0.15, &FULL_EFFORT, ground);
+    sim.state().theta
+}
+
+#[test]
+fn sliding_feet_resist_a_turn_less_than_coulomb_and_tend_to_it() {
+    let p = robot();
+    let mu = 0.12;
+    let coulomb = flick_turn(&p, &Ground::coulomb(mu)).abs();
+    let air = flick_turn(&p, &Ground::FREE_FALL).abs();
+    let slow_slip = flick_turn(&p, &Ground::sliding_feet(mu, 1e-4)).abs();
+    let fast_slip = flick_turn(&p, &Ground::sliding_feet(mu, 0.3)).abs();
+    assert!(coulomb < slow_slip && slow_slip < fast_slip && fast_slip < air);
+    assert!(
+        (slow_slip - coulomb) / coulomb < 0.01,
+        "a slip far below the turn's own speed is Coulomb: {slow_slip} vs {coulomb}"
+    );
+}
+
+#[test]
+fn sliding_feet_have_no_stiction() {
+    // A moment far below mu N r turns a body whose feet already slide, and
+    // the rate it settles at is where the linear friction balances it.
+    let p = robot();
+    let (mu, slip) = (0.1, 0.2);
+    let moment = 1e-5;
+    let mut sim = Simulator::new(p, State::at_rest(&p, 0.0, 0.0), DEFAULT_STEP);
+    let inputs = Inputs {
+        tail_effort: 0.0,
+        body_moment: moment,
+    };
+    sim.run_for(3.0, &inputs, &Ground::sliding_feet(mu, slip));
+    let r = p.friction_radius();
+    let damping = mu * p.total_mass() * GRAVITY * r * r / slip;
+    let rate = sim.state().theta_dot;
+    assert!(
+        (rate - moment / damping).abs() / (moment / damping) < 0.01,
+        "{rate} vs {}",
+        moment / damping
+    );
+    let mut stuck = Simulator::new(p, State::at_rest(&p, 0.0, 0.0), DEFAULT_STEP);
+    stuck.run_for(1.0, &inputs, &Ground::coulomb(mu));
+    assert_eq!(stuck.state().theta_dot, 0.0, "Coulomb feet hold it");
+}
+
+#[test]
+fn a_self_locking_worm_holds_the_tail_at_zero_effort() {
+    let mut p = robot();
+    p.back_drivable = false;
+    let mut sim = Simulator::new(p, State::at_rest(&p, 0.0, 0.0), DEFAULT_STEP);
+    sim.run_for(0.03, &FULL_EFFORT, &Ground::FREE_FALL);
+    let before = total_momentum(&p, sim.state());
+    let psi = sim.state().psi();
+    assert!(sim.state().psi_dot().abs() > 1.0, "the tail swings");
+    sim.run_for(0.2, &Inputs::default(), &Ground::FREE_FALL);
+    let s = sim.state();
+    assert_eq!(s.tail, TailContact::Held);
+    assert!(
+        (s.psi() - psi).abs() < 1e-9,
+        "held where the effort stopped"
+    );
+    assert!((total_momentum(&p, s) - before).abs() < 1e-12);
+    // Effort again lets it go.
+    sim.run_for(0.01, &FULL_EFFORT, &Ground::FREE_FALL);
+    assert_eq!(sim.state().tail, TailContact::Free);
+    // A back-drivable tail coasts on instead.
+    let mut coasting = robot();
+    coasting.back_drivable = true;
+    let mut sim = Simulator::new(coasting, State::at_rest(&coasting, 0.0, 0.0), DEFAULT_STEP);
+    sim.run_for(0.03, &FULL_EFFORT, &Ground::FREE_FALL);
+    let psi = sim.state().psi();
+    sim.run_for(0.01, &Inputs::default(), &Ground::FREE_FALL);
+    assert!((sim.state().psi() - psi).abs() > 0.01);
 }

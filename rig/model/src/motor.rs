@@ -37,6 +37,20 @@ impl MotorCurve {
         line.clamp(0.0, self.plateau_torque)
     }
 
+    /// The curve at `ratio` times the supply voltage it was measured at: the
+    /// falling line keeps its slope (winding resistance and torque constant)
+    /// and moves with the no-load speed, which scales with the voltage; the
+    /// plateau is the driver's current limit and stays.
+    pub fn at_voltage(&self, ratio: f64) -> MotorCurve {
+        let no_load_speed = self.no_load_speed * ratio;
+        let span = self.no_load_speed - self.knee_speed;
+        MotorCurve {
+            plateau_torque: self.plateau_torque,
+            knee_speed: (no_load_speed - span).max(0.0),
+            no_load_speed,
+        }
+    }
+
     /// Stall torque the falling line would reach without the current limit,
     /// N·m: where the line crosses zero speed.
     pub fn unlimited_stall_torque(&self) -> f64 {

@@ -51,6 +51,10 @@ pub struct RobotParams {
     pub gear_ratio: f64,
     /// Mechanical efficiency of the drivetrain (`α`, 0 to 1).
     pub drivetrain_efficiency: f64,
+    /// Whether the tail can turn the motor (a spur train) or not (a
+    /// self-locking worm gear, which holds the tail where it is while the
+    /// motor has no effort).
+    pub back_drivable: bool,
     /// The tail motor's torque–speed curve at its shaft.
     pub motor: MotorCurve,
 }

@@ -4,19 +4,29 @@
 //! as `report.md`, a self-contained `report.html`, `figures/*.svg` and
 //! `tables/*.csv` in the run directory.
 
-use crate::doc::{Block, csv, html, markdown};
-use crate::paper::{Claim, Verdict, claims};
+use crate::doc::{Block, html, markdown};
+use crate::paper::claims;
 use crate::svg::Plot;
 use crate::{Artifact, ReportError, journal};
 use rig_analysis::predict::{ModelFigures, model_figures, open_loop};
-use rig_analysis::stats::{describe, rms, student_t};
+use rig_analysis::stats::{describe, student_t};
+use rig_campaign::plan::ProtocolSpec;
+use rig_campaign::protocols::batteries::BatteryKind;
 use rig_campaign::store::write_atomic;
 use rig_model::RobotParams;
 use serde_json::Value;
 use std::path::Path;
 
-/// Tail angle the protocols park the tail at before a flick (their default).
-const RESET_DEG: f64 = 125.0;
+/// One closed-loop trial as the report needs it.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Turn {
+    pub(crate) command: f64,
+    pub(crate) error: f64,
+    pub(crate) hit_stop: bool,
+    pub(crate) reach_s: Option<f64>,
+    pub(crate) half_s: Option<f64>,
+    pub(crate) peak_s: Option<f64>,
+}
 
 /// Trials of one kind, grouped by condition in order of first appearance.
 pub(crate) struct Groups {
@@ -59,6 +69,15 @@ impl Groups {
     }
 }
 
+/// The paper's value of claim `id` as printed in `fixtures/paper.toml`, or
+/// "–" when the file has no such claim.
+pub(crate) fn paper_value(id: &str) -> String {
+    claims()
+        .into_iter()
+        .find(|c| c.id == id)
+        .map_or("–".into(), |c| format!("{}", c.value))
+}
+
 pub(crate) fn f(v: f64, decimals: usize) -> String {
     if v.is_finite() {
         format!("{v:.decimals$}")
@@ -95,19 +114,90 @@ pub(crate) struct Lab {
     pub(crate) steps: Vec<(f64, f64)>,
     pub(crate) model: Option<ModelFigures>,
     pub(crate) predictions: Vec<(f64, f64, f64)>,
+    pub(crate) turns: Vec<Turn>,
+    /// The open-loop battery's tail reset (°) and actuation (s), from the
+    /// run's own campaign.
+    pub(crate) flick: Option<(f64, f64)>,
+    /// What calibrated the robot file, from its `[calibration]` table.
+    pub(crate) calibration_note: Option<String>,
+}
+
+/// The open-loop battery's reset angle and actuation time, as the run's
+/// campaign.toml planned them.
+fn flick_of_campaign(dir: &Path) -> Option<(f64, f64)> {
+    let path = dir.join("campaign.toml");
+    let text = std::fs::read_to_string(&path).ok()?;
+    let campaign = rig_campaign::plan::parse_campaign(&path, &text).ok()?;
+    campaign.protocols.iter().find_map(|p| match &p.spec {
+        ProtocolSpec::Battery(b) if b.kind == BatteryKind::OpenLoop => {
+            let trial = b.trials.first()?;
+            Some((trial.reset_tail?.0, trial.window_s))
+        }
+        _ => None,
+    })
+}
+
+/// A paragraph from a robot file's `[calibration]` table, if it has one.
+fn calibration_note(robot_file: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(robot_file).ok()?;
+    let doc: toml::Table = toml::from_str(&text).ok()?;
+    let cal = doc.get("calibration")?.as_table()?;
+    let strings = |key: &str| -> Vec<String> {
+        cal.get(key)
+            .and_then(|v| v.as_array())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|s| s.as_str().map(String::from))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let fitted: Vec<String> = cal
+        .get("fitted")
+        .and_then(|f| f.as_table())
+        .map(|t| {
+            t.iter()
+                .map(|(k, v)| {
+                    let value = v
+                        .get("value")
+                        .and_then(|x| x.as_float())
+                        .unwrap_or(f64::NAN);
+                    let ci = v
+                        .get("ci95")
+                        .map(|x| x.as_float().map_or(x.to_string(), |c| format!("± {c}")))
+                        .unwrap_or_default();
+                    format!("{k} = {value} ({ci})")
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut note = format!(
+        "The robot file ({}) was calibrated by `rig calibrate` on {}: {}. At the fit: {}.",
+        robot_file.display(),
+        strings("sources").join("; "),
+        fitted.join(", "),
+        strings("targets").join("; ")
+    );
+    let split = strings("split");
+    if !split.is_empty() {
+        note.push_str(&format!(" Split test: {}.", split.join("; ")));
+    }
+    Some(note)
 }
 
 impl Lab {
-    fn gather(dir: &Path, events: Vec<Value>) -> Lab {
+    pub(crate) fn gather(dir: &Path, events: Vec<Value>) -> Lab {
         let start = events
             .iter()
             .find(|e| e["event"] == "run_started")
             .cloned()
             .unwrap_or_default();
-        let mut params = start["station_file"]
+        let robot = start["station_file"]
             .as_str()
             .and_then(|p| rig_campaign::load_station(Path::new(p)).ok())
-            .and_then(|s| s.robot.map(|r| r.robot.params));
+            .and_then(|s| s.robot.map(|r| r.robot));
+        let calibration_note = robot.as_ref().and_then(|r| calibration_note(&r.source));
+        let mut params = robot.map(|r| r.params);
         if let (Some(p), Some(curve)) = (params.as_mut(), fitted_motor(dir, &events)) {
             p.motor = curve;
         }
@@ -127,19 +217,32 @@ impl Lab {
                 )
             })
             .collect();
+        let turns = events
+            .iter()
+            .filter(|e| e["event"] == "trial_done" && e["kind"] == "closed-loop-battery")
+            .map(|e| Turn {
+                command: e["command_deg"].as_f64().unwrap_or(f64::NAN),
+                error: e["result"].as_f64().unwrap_or(f64::NAN),
+                hit_stop: e["hit_stop"] == true,
+                reach_s: e["extra"]["reach_time_s"].as_f64(),
+                half_s: e["extra"]["half_time_s"].as_f64(),
+                peak_s: e["extra"]["peak_time_s"].as_f64(),
+            })
+            .collect();
+        let flick = flick_of_campaign(dir);
         let model = params.as_ref().map(model_figures);
-        let predictions = match &params {
-            Some(p) => open
+        let predictions = match (&params, flick) {
+            (Some(p), Some((reset, actuation))) => open
                 .keys
                 .iter()
                 .filter_map(|&hz| {
                     let mu = slope.mean_at(hz)?;
                     let measured = open.mean_at(hz)?;
-                    let predicted = open_loop(p, mu, RESET_DEG, 0.15);
+                    let predicted = open_loop(p, mu, reset, actuation);
                     Some((hz, predicted, (predicted - measured) / measured * 100.0))
                 })
                 .collect(),
-            None => Vec::new(),
+            _ => Vec::new(),
         };
         Lab {
             events,
@@ -151,86 +254,15 @@ impl Lab {
             steps,
             model,
             predictions,
+            turns,
+            flick,
+            calibration_note,
         }
     }
 
     pub(crate) fn ttest_p(&self, a: f64, b: f64) -> Option<f64> {
         let (x, y) = (self.open.at(a)?, self.open.at(b)?);
         (x.len() > 1 && y.len() > 1).then(|| student_t(x, y).p)
-    }
-
-    /// The run's value for a claim's measure, if it measured it.
-    fn measure(&self, m: &str) -> Option<f64> {
-        let (name, arg) = m.split_once('@').unwrap_or((m, ""));
-        let num = arg.parse::<f64>().ok();
-        let model = self.model.as_ref();
-        match name {
-            "open_loop_mean" => self.open.mean_at(num?),
-            "closed_loop_rms" => self.closed.at(num?).map(rms),
-            "free_fall_mean" => {
-                (!self.free_fall.is_empty()).then(|| describe(&self.free_fall).mean)
-            }
-            "model_free_fall" => model.map(|m| m.free_fall),
-            "model_error" => {
-                let at = num?;
-                self.predictions
-                    .iter()
-                    .find(|p| (p.0 - at).abs() < 1e-9)
-                    .map(|p| p.2)
-            }
-            "model_error_mean" => {
-                let running: Vec<f64> = self
-                    .predictions
-                    .iter()
-                    .filter(|p| p.0 > 0.0)
-                    .map(|p| p.2.abs())
-                    .collect();
-                (!running.is_empty()).then(|| running.iter().sum::<f64>() / running.len() as f64)
-            }
-            "model_crossover_mu" => model?.crossover.map(|c| c.0),
-            "model_crossover_rate" => model?.crossover.map(|c| c.1),
-            "model_tail" => {
-                let at = num?;
-                model?
-                    .friction
-                    .iter()
-                    .find(|p| (p.0 - at).abs() < 1e-9)
-                    .map(|p| p.1)
-            }
-            "model_legs" => {
-                let at = num?;
-                model?
-                    .friction
-                    .iter()
-                    .find(|p| (p.0 - at).abs() < 1e-9)
-                    .map(|p| p.2)
-            }
-            "model_mass_optimum" => model.map(|m| m.mass_optimum_g),
-            "model_mass_fraction" => model.map(|m| m.mass_fraction),
-            "model_length_fraction" => model.map(|m| m.length_fraction),
-            "model_length_gain" => model.map(|m| m.length_gain),
-            "tail_step_settling" => (!self.steps.is_empty())
-                .then(|| describe(&self.steps.iter().map(|s| s.0).collect::<Vec<_>>()).mean),
-            "tail_step_error" => (!self.steps.is_empty())
-                .then(|| describe(&self.steps.iter().map(|s| s.1).collect::<Vec<_>>()).mean),
-            "ttest_significant" => {
-                let (a, b) = arg.split_once('-')?;
-                Some(f64::from(u8::from(
-                    self.ttest_p(a.parse().ok()?, b.parse().ok()?)? < 0.05,
-                )))
-            }
-            "ttest_none_among" => {
-                let hz: Vec<f64> = arg.split(',').filter_map(|v| v.parse().ok()).collect();
-                let mut all = true;
-                for (i, a) in hz.iter().enumerate() {
-                    for b in &hz[i + 1..] {
-                        all &= self.ttest_p(*a, *b)? >= 0.05;
-                    }
-                }
-                Some(f64::from(u8::from(all)))
-            }
-            _ => None,
-        }
     }
 }
 
@@ -242,60 +274,6 @@ pub(crate) fn fitted_motor(dir: &Path, events: &[Value]) -> Option<rig_model::Mo
     rig_campaign::load_motor(&dir.join(protocol).join("fitted-motor.toml"))
         .ok()
         .map(|m| m.curve)
-}
-
-/// The comparison table and its CSV.
-fn paper_table(lab: &Lab, claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
-    let head = [
-        "claim",
-        "source",
-        "paper",
-        "this run",
-        "tolerance",
-        "verdict",
-    ]
-    .map(String::from)
-    .to_vec();
-    let rows = claims
-        .iter()
-        .map(|c| {
-            let measured = if c.measure == "none" {
-                None
-            } else {
-                lab.measure(&c.measure)
-            };
-            let verdict = c.judge(measured);
-            let unit = if c.unit.is_empty() {
-                String::new()
-            } else {
-                format!(" {}", c.unit)
-            };
-            let show = |v: f64| {
-                if c.unit == "yes" {
-                    (if v >= 0.5 { "yes" } else { "no" }).to_string()
-                } else {
-                    format!("{}{unit}", f(v, if v.abs() < 10.0 { 3 } else { 1 }))
-                }
-            };
-            vec![
-                c.what.clone(),
-                c.source.clone(),
-                if c.unit == "yes" {
-                    show(c.value)
-                } else {
-                    format!("{}{unit}", c.value)
-                },
-                measured.map_or("–".into(), show),
-                if c.unit == "yes" {
-                    "exact".into()
-                } else {
-                    c.tolerance().1
-                },
-                verdict.name().into(),
-            ]
-        })
-        .collect();
-    (head, rows)
 }
 
 /// Write the report of the run in `dir`.
@@ -329,21 +307,14 @@ pub fn write_report(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
         )),
     ];
     let claims = claims();
-    let (head, rows) = paper_table(&lab, &claims);
-    let count = |v: Verdict| rows.iter().filter(|r| r[5] == v.name()).count();
-    blocks.push(Block::Heading(2, "The paper against this run".into()));
-    blocks.push(Block::Para(format!(
-        "{} of {} published numbers reproduced, {} not reproduced, {} not measured. Tolerances are ours (the paper gives none); see fixtures/paper.toml.",
-        count(Verdict::Reproduced),
-        rows.len(),
-        count(Verdict::NotReproduced),
-        count(Verdict::NotMeasured)
-    )));
-    blocks.push(Block::Table(head.clone(), rows.clone()));
+    let judged = crate::verdicts::judge(&lab, &claims);
+    let (verdict_blocks, comparison) = crate::verdicts::blocks(&lab, &judged);
+    let (consistent, predicted, unmeasured) = crate::verdicts::headline(&judged);
+    blocks.extend(verdict_blocks);
     let mut out = Out {
         blocks,
         figures: Vec::new(),
-        tables: vec![("paper-comparison.csv".to_string(), csv(&head, &rows))],
+        tables: vec![("paper-comparison.csv".to_string(), comparison)],
     };
 
     crate::sections::motor(&lab, dir, &mut out);
@@ -379,10 +350,8 @@ pub fn write_report(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
     written.push(Artifact {
         path: md,
         summary: format!(
-            "lab report: {} reproduced, {} not reproduced, {} not measured",
-            count(Verdict::Reproduced),
-            count(Verdict::NotReproduced),
-            count(Verdict::NotMeasured)
+            "lab report: {consistent} of {predicted} held-out predictions consistent, {} inconsistent, {unmeasured} not measured",
+            predicted - consistent - unmeasured
         ),
     });
     written.push(Artifact {

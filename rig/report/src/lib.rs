@@ -4,14 +4,18 @@
 //!
 //! - [`motor`]: a dyno sweep's fitted motor file and its Fig. 5 data.
 //! - [`lab`]: the lab report (Markdown, HTML, SVG figures, CSV tables).
-//! - [`paper`]: the paper's published numbers and the verdicts on them.
+//! - [`paper`]: the paper's published numbers and the rules that judge them.
+//! - [`stability`]: each claim's verdicts over a sweep of seeds.
 
 pub mod doc;
+mod evidence;
 pub mod lab;
 pub mod motor;
 pub mod paper;
 mod sections;
+pub mod stability;
 pub mod svg;
+mod verdicts;
 
 use std::path::{Path, PathBuf};
 

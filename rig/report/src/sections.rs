@@ -4,7 +4,7 @@
 //! model's section III numbers. `lab` gathers the data and calls them.
 
 use crate::doc::{Block, csv};
-use crate::lab::{Lab, Out, f, fitted_motor};
+use crate::lab::{Lab, Out, f, fitted_motor, paper_value};
 use crate::svg::{Plot, Series, Style};
 use rig_analysis::stats::{describe, holm, rms};
 use serde_json::Value;
@@ -140,7 +140,7 @@ pub(crate) fn friction(lab: &Lab, out: &mut Out) {
         }
         out.figure("fig08-friction.svg",
             Plot {
-                title: "Yaw rate after 150 ms against friction".into(),
+                title: "Yaw rate over the paper's 150 ms flick against friction".into(),
                 x_label: "friction coefficient mu".into(),
                 y_label: "yaw rate (°/s)".into(),
                 series,
@@ -162,8 +162,9 @@ pub(crate) fn free_fall(lab: &Lab, out: &mut Out) {
     } else {
         let d = describe(&lab.free_fall);
         out.blocks.push(Block::Para(format!(
-            "{} trials: mean yaw rate {:.1} °/s (sd {:.1}, 95 % CI ± {:.1}); the model gives {}; the paper measured 447 °/s against its model's 530 °/s.",
-            d.n, d.mean, d.sd, d.ci95, lab.model.as_ref().map_or("–".into(), |m| format!("{:.1} °/s", m.free_fall))
+            "{} trials: mean yaw rate {:.1} °/s (sd {:.1}, 95 % CI ± {:.1}); the model gives {}; the paper measured {} °/s against its model's {} °/s.",
+            d.n, d.mean, d.sd, d.ci95, lab.model.as_ref().map_or("–".into(), |m| format!("{:.1} °/s", m.free_fall)),
+            paper_value("free-fall-measured"), paper_value("free-fall-model")
         )));
     }
 }
@@ -240,10 +241,11 @@ pub(crate) fn open_loop(lab: &Lab, out: &mut Out) {
             Plot {
                 title: "Open-loop yaw rate by leg frequency".into(),
                 x_label: "leg frequency (Hz)".into(),
-                y_label: "mean yaw rate over 150 ms (°/s)".into(),
+                y_label: "mean yaw rate over the flick (°/s)".into(),
                 series,
             },
-            "Fig. 10: mean body yaw rate over the 150 ms flick (squares, ±1 sd) and the model's prediction from the measured friction (circles).",
+            &format!("Fig. 10: mean body yaw rate over the {} flick (squares, ±1 sd) and the model's prediction from the measured friction (circles).",
+                lab.flick.map_or("open-loop".into(), |(_, a)| format!("{:.0} ms", a * 1e3))),
         );
         let hz = &lab.open.keys;
         let mut pairs = Vec::new();
@@ -315,12 +317,7 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
         ]
         .map(String::from)
         .to_vec();
-        let paper = |c: f64| match c as i64 {
-            30 => "3.8",
-            60 => "4.5",
-            90 => "13.2",
-            _ => "–",
-        };
+        let paper = |c: f64| paper_value(&format!("table1-{c:.0}"));
         let rows: Vec<Vec<String>> = lab
             .closed
             .keys
@@ -339,7 +336,7 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
                     f(d.mean, 2),
                     f(d.sd, 2),
                     hits.to_string(),
-                    paper(*c).into(),
+                    paper(*c),
                 ]
             })
             .collect();
@@ -400,7 +397,7 @@ pub(crate) fn tail_step(lab: &Lab, dir: &Path, out: &mut Out) {
     } else {
         let s = describe(&lab.steps.iter().map(|s| s.0).collect::<Vec<_>>());
         let e = describe(&lab.steps.iter().map(|s| s.1).collect::<Vec<_>>());
-        out.blocks.push(Block::Para(format!("{} steps: 5 % settling time {:.3} s (sd {:.3}), steady-state error {:.2}° (sd {:.2}); the paper: 0.46 s and 2.2°.", s.n, s.mean, s.sd, e.mean, e.sd)));
+        out.blocks.push(Block::Para(format!("{} steps: 5 % settling time {:.3} s (sd {:.3}), steady-state error {:.2}° (sd {:.2}); the paper: {} s and {}°.", s.n, s.mean, s.sd, e.mean, e.sd, paper_value("tail-step-settling"), paper_value("tail-step-error"))));
         let first = lab
             .events
             .iter()

@@ -19,6 +19,9 @@ use toml::Spanned;
 pub const MAX_LEG_HZ: f64 = 15.0;
 /// Gyro control's encoder limits (the firmware cuts the tail outside them).
 pub const GYRO_LIMITS_DEG: (f64, f64) = (-115.0, 130.0);
+/// Gyro control's deadband, degrees (paper V-B: no torque within 5° of the
+/// goal).
+pub const GYRO_DEADBAND_DEG: f64 = 5.0;
 /// Telemetry rate, Hz.
 pub const TELEMETRY_HZ: f64 = 150.0;
 

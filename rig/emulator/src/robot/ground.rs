@@ -22,6 +22,10 @@ pub struct GroundModel {
     pub decay_hz: f64,
     /// Trial-to-trial spread of the coefficient, relative standard deviation.
     pub trial_spread: f64,
+    /// How far the feet slide fore and aft over the ground in one leg
+    /// cycle while running, m: with the leg frequency it sets the slip
+    /// speed of `rig_model::Ground::sliding_feet`.
+    pub slip_per_cycle_m: f64,
     /// Yaw stiffness of the hip flexures while standing, N·m/rad.
     pub flexure_stiffness: f64,
     /// Yaw damping of the hip flexures while standing, N·m·s/rad.
@@ -32,14 +36,16 @@ pub struct GroundModel {
 }
 
 impl Default for GroundModel {
-    /// Floor tile as the paper's open-loop trials saw it (tuned so the twin's
-    /// battery lands near Fig. 10; see the campaign issue's notes).
+    /// What a robot file without a `[twin.ground]` table gets: plausible
+    /// floor tile for a small hexapod. The shipped TAYLRoACH file sets its
+    /// own, calibrated values (`rig calibrate`).
     fn default() -> Self {
         GroundModel {
             mu_standing: 0.30,
             mu_running: 0.09,
             decay_hz: 2.3,
             trial_spread: 0.08,
+            slip_per_cycle_m: 0.01,
             flexure_stiffness: 0.02,
             flexure_damping: 2e-4,
             gait_moment_noise: 2e-4,
@@ -52,6 +58,11 @@ impl GroundModel {
     pub fn mu(&self, leg_hz: f64) -> f64 {
         self.mu_running
             + (self.mu_standing - self.mu_running) * (-leg_hz.max(0.0) / self.decay_hz).exp()
+    }
+
+    /// Speed at which running feet already slide at `leg_hz`, m/s.
+    pub fn slip_speed(&self, leg_hz: f64) -> f64 {
+        self.slip_per_cycle_m.max(0.0) * leg_hz.max(0.0)
     }
 
     /// A trial's multiplier on the coefficient: log-normal-ish, never below

@@ -7,10 +7,12 @@
 
 mod ground;
 mod legs;
+mod physics;
 mod tail;
 
 pub use ground::{Flexure, GroundModel, STANDING_HZ};
 pub use legs::{Legs, STEERING_SHARE};
+pub use physics::{DeadTime, TwinPhysics};
 pub use tail::{DEADBAND_DEG, EncoderLimits, TailController};
 
 use rand::SeedableRng;
@@ -47,20 +49,8 @@ pub struct TwinConfig {
     pub seed: u64,
     /// Leg set point counts per Hz.
     pub thrust_counts_per_hz: f64,
-    /// The ground.
-    pub ground: GroundModel,
-    /// Gyro noise, °/s (standard deviation per sample).
-    pub gyro_noise_deg_s: f64,
-    /// Spread of the gyro's power-up bias, °/s.
-    pub gyro_bias_deg_s: f64,
-    /// Tail motor lag (first-order time constant), s.
-    pub motor_lag_s: f64,
-    /// Tail efforts below this fraction do not move the worm gear.
-    pub tail_deadzone: f64,
-    /// Leg motors' time constant to a new frequency, s.
-    pub leg_lag_s: f64,
-    /// Distance run per leg cycle, m.
-    pub stride_m: f64,
+    /// The ground, the drive's lag, the sensors, the trial-to-trial spread.
+    pub physics: TwinPhysics,
     /// Seconds to erase one flash sector.
     pub erase_s_per_sector: f64,
     /// Samples the flash holds.
@@ -72,8 +62,9 @@ pub struct TwinConfig {
 }
 
 impl TwinConfig {
-    /// A twin of `params` with the firmware's defaults and `layout`.
-    pub fn new(params: RobotParams, layout: Layout) -> Self {
+    /// A twin of `params` and `physics` with the firmware's defaults and
+    /// `layout`.
+    pub fn new(params: RobotParams, physics: TwinPhysics, layout: Layout) -> Self {
         TwinConfig {
             params,
             address: 0x2052,
@@ -81,13 +72,7 @@ impl TwinConfig {
             layout,
             seed: 1,
             thrust_counts_per_hz: 100.0,
-            ground: GroundModel::default(),
-            gyro_noise_deg_s: 0.3,
-            gyro_bias_deg_s: 2.0,
-            motor_lag_s: 0.004,
-            tail_deadzone: 0.05,
-            leg_lag_s: 0.08,
-            stride_m: 0.032,
+            physics,
             erase_s_per_sector: 0.05,
             flash_samples: 100_000,
             encoder_limits: EncoderLimits::default(),
@@ -125,7 +110,9 @@ pub struct RobotTwin {
     tail: TailController,
     applied_effort: f64,
     commanded_effort: f64,
+    dead_time: DeadTime,
     trial_factor: f64,
+    battery: f64,
     trial_drawn: bool,
     slope_progress: f64,
     standing: bool,
@@ -159,7 +146,9 @@ impl RobotTwin {
             tail: TailController::new(config.encoder_limits),
             applied_effort: 0.0,
             commanded_effort: 0.0,
+            dead_time: DeadTime::new(config.physics.command_lag_s),
             trial_factor: 1.0,
+            battery: 1.0,
             trial_drawn: false,
             slope_progress: 0.0,
             standing: true,
@@ -192,10 +181,11 @@ impl RobotTwin {
         self.tail.clear();
         self.applied_effort = 0.0;
         self.commanded_effort = 0.0;
+        self.dead_time.flush();
         self.recording = None;
         self.readback = None;
         self.erase_done = None;
-        let bias = Normal::new(0.0, self.config.gyro_bias_deg_s.max(0.0)).expect("finite");
+        let bias = Normal::new(0.0, self.config.physics.gyro_bias_deg_s.max(0.0)).expect("finite");
         self.gyro_bias = bias.sample(&mut self.rng) * GYRO_COUNTS_PER_DEG_S;
         // The firmware averages the gyro at rest: its offset is the bias to
         // within the noise of that average.
@@ -287,7 +277,12 @@ impl RobotTwin {
 
     /// This robot's friction coefficient at `leg_hz`, with its trial's draw.
     pub fn effective_mu(&self, leg_hz: f64) -> f64 {
-        self.config.ground.mu(leg_hz) * self.trial_factor
+        self.config.physics.ground.mu(leg_hz) * self.trial_factor
+    }
+
+    /// This trial's battery voltage relative to the nominal one.
+    pub fn battery(&self) -> f64 {
+        self.battery
     }
 
     /// The leg gains last set.
@@ -375,6 +370,24 @@ impl RobotTwin {
         }
     }
 
+    /// A twin is one trial: the floor under the feet, the battery's charge
+    /// and the hand that lets it go are never quite the same twice, so they
+    /// are drawn when the robot first moves.
+    fn draw_trial(&mut self) {
+        let physics = self.config.physics;
+        self.trial_factor = physics.ground.draw_trial(&mut self.rng);
+        let battery = Normal::new(1.0, physics.battery_spread.max(0.0)).expect("finite");
+        self.battery = battery.sample(&mut self.rng).clamp(0.8, 1.2);
+        let mut params = self.config.params;
+        params.motor = params.motor.at_voltage(self.battery);
+        self.sim.set_params(params);
+        if self.environment.airborne && !self.trial_drawn {
+            let hand = Normal::new(0.0, physics.held_rate_deg_s.max(0.0)).expect("finite");
+            self.sim.spin(hand.sample(&mut self.rng).to_radians());
+        }
+        self.trial_drawn = true;
+    }
+
     fn start_recording(&mut self, samples: u32) {
         self.flash.clear();
         self.recording = Some(Recording {
@@ -398,32 +411,25 @@ impl RobotTwin {
             ));
         }
         if !self.trial_drawn && (self.legs.busy() || self.tail.busy()) {
-            // A twin is one trial: the floor under the feet is never quite
-            // the same twice, so it is drawn when the robot first moves.
-            self.trial_factor = self.config.ground.draw_trial(&mut self.rng);
-            self.trial_drawn = true;
+            self.draw_trial();
         }
 
         let p = self.config.params;
-        let mu = self.config.ground.mu(self.legs.frequency) * self.trial_factor;
+        let mu = self.config.physics.ground.mu(self.legs.frequency) * self.trial_factor;
         let weight = p.total_mass() * GRAVITY;
         let leg_limit = mu * weight * p.body_half_width * STEERING_SHARE;
         let rate_estimate =
             (f64::from(self.gyro_counts) - self.gyro_offset) / GYRO_COUNTS_PER_DEG_S;
         let steering = self.legs.tick(
             self.config.thrust_counts_per_hz,
-            self.config.leg_lag_s,
+            self.config.physics.leg_lag_s,
             self.yaw_estimate_deg,
             rate_estimate,
             leg_limit,
         );
         self.commanded_effort = self.tail.tick(self.encoder_deg, self.yaw_estimate_deg);
-        let lag = (1e-3 / self.config.motor_lag_s.max(1e-6)).min(1.0);
-        self.applied_effort += (self.commanded_effort - self.applied_effort) * lag;
-        if self.commanded_effort == 0.0 && self.applied_effort.abs() < 1e-3 {
-            self.applied_effort = 0.0;
-        }
-        let effort = if self.applied_effort.abs() < self.config.tail_deadzone {
+        self.applied_effort = self.dead_time.pass(self.commanded_effort);
+        let effort = if self.applied_effort.abs() < self.config.physics.tail_deadzone {
             0.0
         } else {
             self.applied_effort
@@ -438,7 +444,7 @@ impl RobotTwin {
         let gait = if standing || airborne {
             0.0
         } else {
-            self.config.ground.draw_gait_moment(&mut self.rng)
+            self.config.physics.ground.draw_gait_moment(&mut self.rng)
         };
         self.step_physics(effort, steering + gait, mu, airborne, standing);
         self.read_sensors();
@@ -460,15 +466,19 @@ impl RobotTwin {
         let ground = if airborne || standing {
             Ground::FREE_FALL
         } else {
-            Ground::coulomb(mu)
+            let g = &self.config.physics.ground;
+            Ground::sliding_feet(mu, g.slip_speed(self.legs.frequency))
         };
         for _ in 0..substeps {
             let s = *self.sim.state();
             let mut body_moment = moment;
             if standing && !airborne {
-                body_moment +=
-                    self.flexure
-                        .moment(&self.config.ground, s.theta, s.theta_dot, friction_limit);
+                body_moment += self.flexure.moment(
+                    &self.config.physics.ground,
+                    s.theta,
+                    s.theta_dot,
+                    friction_limit,
+                );
             }
             self.sim.step(
                 &Inputs {
@@ -483,7 +493,7 @@ impl RobotTwin {
         let speed = if airborne {
             0.0
         } else {
-            self.config.stride_m * self.legs.frequency
+            self.config.physics.stride_m * self.legs.frequency
         };
         self.position[0] += speed * s.theta.cos() * 1e-3;
         self.position[1] += speed * s.theta.sin() * 1e-3;
@@ -499,9 +509,9 @@ impl RobotTwin {
             return;
         }
         let tan = slope.to_radians().tan();
-        let run = self.config.stride_m * self.legs.frequency;
+        let run = self.config.physics.stride_m * self.legs.frequency;
         let velocity = if standing {
-            let holds = tan <= self.config.ground.mu_standing * self.trial_factor;
+            let holds = tan <= self.config.physics.ground.mu_standing * self.trial_factor;
             if holds { 0.0 } else { -0.05 }
         } else {
             run * ((mu - tan) / SLOPE_BAND).clamp(-1.0, 1.0)
@@ -513,7 +523,8 @@ impl RobotTwin {
     /// yaw integral.
     fn read_sensors(&mut self) {
         let s = *self.sim.state();
-        let noise = Normal::new(0.0, self.config.gyro_noise_deg_s.max(0.0)).expect("finite");
+        let noise =
+            Normal::new(0.0, self.config.physics.gyro_noise_deg_s.max(0.0)).expect("finite");
         let rate_deg_s = s.theta_dot.to_degrees() + noise.sample(&mut self.rng);
         let counts = rate_deg_s * GYRO_COUNTS_PER_DEG_S + self.gyro_bias;
         self.gyro_counts = counts.round().clamp(-32768.0, 32767.0) as i16;
@@ -563,7 +574,7 @@ impl RobotTwin {
         set("bemfR", f * 50.0);
         set("steerIn", self.legs.steering_error);
         set("steerOut", self.legs.steering_moment * 1e5);
-        set("Vbatt", 3.7);
+        set("Vbatt", 3.7 * self.battery);
         set("motorCountL", self.leg_cycles.floor());
         set("motorCountR", self.leg_cycles.floor());
         set("yawAngle", self.yaw_estimate_deg);

@@ -11,7 +11,38 @@ use std::path::Path;
 fn config() -> TwinConfig {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
     let robot = rig_campaign::load_robot(&root, None).expect("fixture loads");
-    TwinConfig::new(robot.params, Layout::builtin("taylroach-v1").unwrap())
+    TwinConfig::new(
+        robot.params,
+        physics(&robot),
+        Layout::builtin("taylroach-v1").unwrap(),
+    )
+}
+
+/// The fixture's twin physics: `rig-campaign` (a dev-dependency) links its
+/// own build of this crate, so its types are copied field by field.
+fn physics(robot: &rig_campaign::fixtures::Robot) -> TwinPhysics {
+    let p = &robot.twin;
+    let g = &p.ground;
+    TwinPhysics {
+        ground: GroundModel {
+            mu_standing: g.mu_standing,
+            mu_running: g.mu_running,
+            decay_hz: g.decay_hz,
+            trial_spread: g.trial_spread,
+            slip_per_cycle_m: g.slip_per_cycle_m,
+            flexure_stiffness: g.flexure_stiffness,
+            flexure_damping: g.flexure_damping,
+            gait_moment_noise: g.gait_moment_noise,
+        },
+        command_lag_s: p.command_lag_s,
+        tail_deadzone: p.tail_deadzone,
+        gyro_noise_deg_s: p.gyro_noise_deg_s,
+        gyro_bias_deg_s: p.gyro_bias_deg_s,
+        battery_spread: p.battery_spread,
+        held_rate_deg_s: p.held_rate_deg_s,
+        leg_lag_s: p.leg_lag_s,
+        stride_m: p.stride_m,
+    }
 }
 
 fn run_ms(twin: &mut RobotTwin, ms: u32) {
@@ -175,15 +206,19 @@ fn gyro_control_turns_the_running_body_to_the_reference() {
 }
 
 #[test]
-fn a_turn_too_big_for_the_tail_ends_on_the_stop() {
-    // 90° needs more tail travel than the encoder limits leave on 10 Hz
-    // ground: the tail is cut, coasts into the housing, and the impact turns
-    // the body back (the paper's black cross in Fig. 13).
+fn the_worm_holds_the_tail_once_gyro_control_lets_go() {
+    // A 90° gyro turn, then nothing queued: with no effort the worm drive
+    // holds the tail where it is relative to the body (paper II-B, VI),
+    // whatever the body still does.
     let mut twin = turn(3, false, 90);
-    let start = twin.yaw_estimate_deg();
-    run_ms(&mut twin, 330);
-    assert!(twin.physics().stop_impacts >= 1);
-    assert!(twin.yaw_estimate_deg() - start < 80.0);
+    run_ms(&mut twin, 330 + 20);
+    assert!(!twin.tail.busy(), "gyro control is over");
+    let held = twin.encoder_deg();
+    let yaw = twin.yaw_estimate_deg();
+    run_ms(&mut twin, 200);
+    assert_eq!(twin.encoder_deg(), held, "the tail stays put");
+    assert_eq!(twin.physics().tail, rig_model::TailContact::Held);
+    assert_ne!(twin.yaw_estimate_deg(), yaw, "the body is free to turn");
 }
 
 #[test]

@@ -1,0 +1,149 @@
+//! `rig calibrate` recovers known parameters (issue 11): a twin with
+//! perturbed, known values runs the free-fall and open-loop trials; the
+//! calibration, started from the shipped robot file and run with other
+//! seeds than the data, must put each true value inside its 95 % interval.
+//! Two data seeds. The twin runs in virtual time through the whole driver.
+
+use rig_analysis::calibrate::{
+    Problem, Target, TargetMeasure, calibrate, set_value, with_unknowns,
+};
+use rig_analysis::stats::describe;
+use rig_analysis::trials::PaperTrials;
+use rig_campaign::fixtures::parse_robot;
+use rig_campaign::load_station;
+use rig_campaign::plan::{ProtocolSpec, parse_campaign};
+use rig_campaign::simulate::{PlannedTrial, simulate_trials};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+const CAMPAIGN: &str = r#"
+name = "recovery"
+seed = 1
+[[protocol]]
+kind = "free-fall"
+trials = 8
+[[protocol]]
+kind = "open-loop-battery"
+leg_hz = [3.3, 10]
+trials = 8
+ttest = false
+"#;
+
+/// The shipped robot file with only `keep` of its unknowns declared.
+fn robot_with_unknowns(keep: &[&str]) -> String {
+    let text = std::fs::read_to_string(root().join("fixtures/robots/taylroach.toml")).unwrap();
+    let keep: Vec<String> = keep.iter().map(|k| k.to_string()).collect();
+    with_unknowns(&text, &keep).unwrap()
+}
+
+fn recovers(data_seed: u64) {
+    let robot_path = root().join("fixtures/robots/taylroach.toml");
+    let unknowns = ["drivetrain.efficiency", "twin.ground.mu_running"];
+    let prior = robot_with_unknowns(&unknowns);
+    let start = parse_robot(&robot_path, &prior, None).unwrap();
+    // The truth: each unknown moved well away from where the fit starts.
+    let truth_values: Vec<f64> = start
+        .unknowns
+        .iter()
+        .map(|u| {
+            u.value
+                * if u.key.contains("efficiency") {
+                    0.8
+                } else {
+                    1.4
+                }
+        })
+        .collect();
+    let mut truth = prior.clone();
+    for (u, v) in start.unknowns.iter().zip(&truth_values) {
+        truth = set_value(&truth, &u.key, *v).unwrap();
+    }
+    let campaign = parse_campaign(Path::new("recovery.toml"), CAMPAIGN).unwrap();
+    let station = load_station(&root().join("fixtures/stations/emulated.toml")).unwrap();
+    let mut truth_station = station.clone();
+    truth_station.robot.as_mut().unwrap().robot = parse_robot(&robot_path, &truth, None).unwrap();
+
+    // The data: every trial of the campaign on the true twin.
+    let mut planned = Vec::new();
+    for (position, p) in campaign.protocols.iter().enumerate() {
+        let ProtocolSpec::Battery(b) = &p.spec else {
+            continue;
+        };
+        for t in &b.trials {
+            planned.push(PlannedTrial {
+                gains: b.gains,
+                trial: t.clone(),
+                protocol: position,
+            });
+        }
+    }
+    let results = simulate_trials(&truth_station, &planned, data_seed, &PaperTrials).unwrap();
+    let measures = [
+        TargetMeasure::FreeFallMean,
+        TargetMeasure::OpenLoopMean(3.3),
+        TargetMeasure::OpenLoopMean(10.0),
+    ];
+    let targets: Vec<Target> = measures
+        .iter()
+        .map(|m| {
+            let values: Vec<f64> = planned
+                .iter()
+                .zip(&results)
+                .filter(|(p, _)| match m {
+                    TargetMeasure::FreeFallMean => p.trial.condition.leg_hz.is_none(),
+                    TargetMeasure::OpenLoopMean(hz) => p.trial.condition.leg_hz == Some(*hz),
+                })
+                .map(|(_, r)| r.as_ref().unwrap().value)
+                .collect();
+            let d = describe(&values);
+            Target {
+                label: m.name(),
+                measure: *m,
+                value: d.mean,
+                se: Some(d.se),
+                n: d.n,
+            }
+        })
+        .collect();
+
+    let problem = Problem {
+        robot_path: &robot_path,
+        robot_text: &prior,
+        station: &station,
+        campaign: &campaign,
+        targets,
+        trials: 8,
+        seed: data_seed + 1000,
+        max_iterations: 12,
+        starts: 0,
+    };
+    let fit = calibrate(&problem).unwrap();
+    for (f, truth) in fit.fitted.iter().zip(&truth_values) {
+        assert!(
+            (f.value - truth).abs() <= f.ci95,
+            "seed {data_seed}: {} fitted {} ± {} does not hold the true {truth} (started at {})",
+            f.key,
+            f.value,
+            f.ci95,
+            f.start
+        );
+        assert!(
+            (f.start - truth).abs() > f.ci95,
+            "seed {data_seed}: {} started inside its own interval: the test would prove nothing",
+            f.key
+        );
+    }
+}
+
+#[test]
+fn calibration_recovers_known_parameters_from_seed_11() {
+    recovers(11);
+}
+
+#[test]
+fn calibration_recovers_known_parameters_from_seed_12() {
+    recovers(12);
+}
