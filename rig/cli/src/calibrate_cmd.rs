@@ -218,6 +218,7 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
     if targets.is_empty() {
         bail!("nothing to calibrate on: give run directories, or --claims fixtures/paper.toml");
     }
+    sources.insert(0, format!("starting values from {}", args.robot.display()));
     let campaign_path = match (&args.campaign, args.runs.first()) {
         (Some(p), _) => p.clone(),
         (None, Some(run)) => run.join("campaign.toml"),
