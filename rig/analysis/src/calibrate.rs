@@ -224,8 +224,24 @@ pub fn with_unknowns(text: &str, keep: &[String]) -> Result<String, String> {
     Ok(doc.to_string())
 }
 
-/// The campaign's trials that measure `measure`, at most `n`.
+/// `n` trials that measure `measure`: the campaign's own, repeated with
+/// other trial numbers (so other seeds) when it plans fewer.
 fn trials_for(campaign: &Campaign, measure: TargetMeasure, n: usize) -> Vec<PlannedTrial> {
+    let own = campaign_trials_for(campaign, measure);
+    if own.is_empty() {
+        return own;
+    }
+    (0..n)
+        .map(|k| {
+            let mut planned = own[k % own.len()].clone();
+            planned.trial.index += 100_000 * (k / own.len());
+            planned
+        })
+        .collect()
+}
+
+/// The campaign's trials that measure `measure`.
+fn campaign_trials_for(campaign: &Campaign, measure: TargetMeasure) -> Vec<PlannedTrial> {
     for (position, protocol) in campaign.protocols.iter().enumerate() {
         let ProtocolSpec::Battery(battery) = &protocol.spec else {
             continue;
@@ -240,7 +256,6 @@ fn trials_for(campaign: &Campaign, measure: TargetMeasure, n: usize) -> Vec<Plan
                         && t.condition.leg_hz.is_some_and(|f| (f - hz).abs() < 1e-9)
                 }
             })
-            .take(n)
             .map(|t| PlannedTrial {
                 gains: battery.gains,
                 trial: t.clone(),
@@ -267,7 +282,27 @@ struct Runner<'a> {
     evaluations: usize,
 }
 
-impl Runner<'_> {
+impl<'a> Runner<'a> {
+    /// The twin's trials for every target of `problem`.
+    fn new(problem: &'a Problem<'a>) -> Result<Self, CalibrateError> {
+        let mut plans = Vec::new();
+        for t in &problem.targets {
+            let plan = trials_for(problem.campaign, t.measure, problem.trials.max(2));
+            if plan.is_empty() {
+                return Err(CalibrateError::NoTrials(
+                    t.label.clone(),
+                    problem.campaign.name.clone(),
+                ));
+            }
+            plans.push(plan);
+        }
+        Ok(Runner {
+            problem,
+            plans,
+            evaluations: 0,
+        })
+    }
+
     fn robot(
         &self,
         values: &[f64],
@@ -351,22 +386,7 @@ fn residual_vector(targets: &[Target], e: &Evaluation, sigma: &[f64]) -> DVector
 /// (`problem.robot_text`): what a calibration predicts for targets it was
 /// not fitted on.
 pub fn predict(problem: &Problem) -> Result<Vec<Residual>, CalibrateError> {
-    let mut plans = Vec::new();
-    for t in &problem.targets {
-        let plan = trials_for(problem.campaign, t.measure, problem.trials.max(2));
-        if plan.is_empty() {
-            return Err(CalibrateError::NoTrials(
-                t.label.clone(),
-                problem.campaign.name.clone(),
-            ));
-        }
-        plans.push(plan);
-    }
-    let mut runner = Runner {
-        problem,
-        plans,
-        evaluations: 0,
-    };
+    let mut runner = Runner::new(problem)?;
     let e = runner.evaluate(&[], &[])?;
     let sigma = sigmas(&problem.targets, &e);
     Ok(problem
@@ -393,22 +413,7 @@ pub fn calibrate(problem: &Problem) -> Result<Calibration, CalibrateError> {
     if problem.targets.is_empty() {
         return Err(CalibrateError::NoTargets);
     }
-    let mut plans = Vec::new();
-    for t in &problem.targets {
-        let plan = trials_for(problem.campaign, t.measure, problem.trials.max(2));
-        if plan.is_empty() {
-            return Err(CalibrateError::NoTrials(
-                t.label.clone(),
-                problem.campaign.name.clone(),
-            ));
-        }
-        plans.push(plan);
-    }
-    let mut runner = Runner {
-        problem,
-        plans,
-        evaluations: 0,
-    };
+    let mut runner = Runner::new(problem)?;
     let p = unknowns.len();
     let lo: Vec<f64> = unknowns.iter().map(|u| u.bounds[0]).collect();
     let span: Vec<f64> = unknowns.iter().map(|u| u.bounds[1] - u.bounds[0]).collect();
@@ -505,14 +510,28 @@ pub fn calibrate(problem: &Problem) -> Result<Calibration, CalibrateError> {
     }
     // σ stays as the file's values gave it while searching: a σ taken anew
     // at each candidate would reward candidates whose trials scatter more.
-    // The interval uses σ at the fit: cov(u) = (JᵀJ)⁻¹ with unit residual
-    // variance, each row of J rescaled from the search's σ to the fit's.
-    let fit_sigma = sigmas(&problem.targets, &at);
-    for (i, (old, new)) in sigma.iter().zip(&fit_sigma).enumerate() {
-        let scale = old / new;
-        jacobian.row_mut(i).iter_mut().for_each(|x| *x *= scale);
+    // The interval uses σ at the fit and a Jacobian taken anew there by
+    // central differences (the search's last one is from the start of its
+    // last step): cov(u) = (JᵀJ)⁻¹ with unit residual variance. The
+    // differences span ±10 % of each value: with the trials' seeds held, a
+    // small step can straddle one trial's discrete event (a tail that locks
+    // a tick earlier) and report a slope far steeper than the mean's, which
+    // would make the interval too narrow.
+    let sigma = sigmas(&problem.targets, &at);
+    let values = to_value(&u);
+    for j in 0..p {
+        let h = (0.1 * values[j].abs() / span[j]).max(0.01);
+        let (mut up, mut down) = (u.clone(), u.clone());
+        up[j] = (up[j] + h).min(1.0);
+        down[j] = (down[j] - h).max(0.0);
+        let width = up[j] - down[j];
+        let e_up = runner.evaluate(&to_value(&up), &unknowns)?;
+        let e_down = runner.evaluate(&to_value(&down), &unknowns)?;
+        let column = (residual_vector(&problem.targets, &e_up, &sigma)
+            - residual_vector(&problem.targets, &e_down, &sigma))
+            / width;
+        jacobian.set_column(j, &column);
     }
-    let sigma = fit_sigma;
     let jtj = jacobian.transpose() * &jacobian;
     let covariance = jtj.clone().try_inverse();
     // Each σ is itself estimated from a few trials (the target's and the
@@ -527,7 +546,6 @@ pub fn calibrate(problem: &Problem) -> Result<Calibration, CalibrateError> {
         .unwrap_or(2)
         .max(2);
     let quantile = crate::stats::t_quantile(0.975, (fewest - 1) as f64);
-    let values = to_value(&u);
     let fitted = unknowns
         .iter()
         .enumerate()

@@ -134,6 +134,27 @@ pub fn mean_interval(x: &[f64]) -> Option<Interval> {
     })
 }
 
+/// Where one more observation like `x` would fall: Student's t prediction
+/// intervals, `mean ± t · sd · √(1 + 1/n)`. For comparing a single
+/// published trial with a run's trials.
+pub fn prediction_interval(x: &[f64]) -> Option<Interval> {
+    if x.len() < 2 {
+        return None;
+    }
+    let d = describe(x);
+    let df = (d.n - 1) as f64;
+    let spread = d.sd * (1.0 + 1.0 / d.n as f64).sqrt();
+    let two = t_quantile(0.975, df) * spread;
+    let one = t_quantile(0.95, df) * spread;
+    Some(Interval {
+        value: d.mean,
+        low: d.mean - two,
+        high: d.mean + two,
+        lower: d.mean - one,
+        upper: d.mean + one,
+    })
+}
+
 /// The RMS of `errors` with intervals: Student's t interval of the mean
 /// squared error, square-rooted (clamped at zero).
 pub fn rms_interval(errors: &[f64]) -> Option<Interval> {

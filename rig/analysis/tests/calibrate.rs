@@ -1,12 +1,11 @@
-//! `rig calibrate` recovers known parameters (issue 11): a twin with
-//! perturbed, known values runs the free-fall and open-loop trials; the
-//! calibration, started from the shipped robot file and run with other
-//! seeds than the data, must put each true value inside its 95 % interval.
-//! Two data seeds. The twin runs in virtual time through the whole driver.
+//! `rig calibrate` recovers known parameters (issue 11): a twin with every
+//! declared unknown of the prior robot file moved to a known value runs the
+//! free-fall and open-loop trials; the calibration, started from the prior
+//! file and run with other seeds than the data, must put each true value
+//! inside its 95 % interval. Two data seeds. The twin runs in virtual time
+//! through the whole driver.
 
-use rig_analysis::calibrate::{
-    Problem, Target, TargetMeasure, calibrate, set_value, with_unknowns,
-};
+use rig_analysis::calibrate::{Problem, Target, TargetMeasure, calibrate, set_value};
 use rig_analysis::stats::describe;
 use rig_analysis::trials::PaperTrials;
 use rig_campaign::fixtures::parse_robot;
@@ -27,33 +26,28 @@ kind = "free-fall"
 trials = 8
 [[protocol]]
 kind = "open-loop-battery"
-leg_hz = [3.3, 10]
+leg_hz = [0, 3.3, 10]
 trials = 8
 ttest = false
 "#;
 
-/// The shipped robot file with only `keep` of its unknowns declared.
-fn robot_with_unknowns(keep: &[&str]) -> String {
-    let text = std::fs::read_to_string(root().join("fixtures/robots/taylroach.toml")).unwrap();
-    let keep: Vec<String> = keep.iter().map(|k| k.to_string()).collect();
-    with_unknowns(&text, &keep).unwrap()
-}
-
 fn recovers(data_seed: u64) {
-    let robot_path = root().join("fixtures/robots/taylroach.toml");
-    let unknowns = ["drivetrain.efficiency", "twin.ground.mu_running"];
-    let prior = robot_with_unknowns(&unknowns);
+    let robot_path = root().join("fixtures/robots/taylroach-prior.toml");
+    let prior = std::fs::read_to_string(&robot_path).unwrap();
     let start = parse_robot(&robot_path, &prior, None).unwrap();
-    // The truth: each unknown moved well away from where the fit starts.
+    assert_eq!(start.unknowns.len(), 4, "every unknown of the prior file");
+    // The truth: each unknown moved well away from where the fit starts,
+    // near where the paper's own numbers put them.
     let truth_values: Vec<f64> = start
         .unknowns
         .iter()
         .map(|u| {
             u.value
-                * if u.key.contains("efficiency") {
-                    0.8
-                } else {
-                    1.4
+                * match u.key.as_str() {
+                    "drivetrain.efficiency" => 0.75,
+                    "twin.ground.decay_hz" => 0.65,
+                    "twin.ground.mu_running" => 0.7,
+                    _ => 1.3,
                 }
         })
         .collect();
@@ -83,6 +77,7 @@ fn recovers(data_seed: u64) {
     let results = simulate_trials(&truth_station, &planned, data_seed, &PaperTrials).unwrap();
     let measures = [
         TargetMeasure::FreeFallMean,
+        TargetMeasure::OpenLoopMean(0.0),
         TargetMeasure::OpenLoopMean(3.3),
         TargetMeasure::OpenLoopMean(10.0),
     ];

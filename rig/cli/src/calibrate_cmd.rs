@@ -22,8 +22,9 @@ use std::process::ExitCode;
 pub struct CalibrateArgs {
     /// Run directories whose free-fall and open-loop means are targets.
     runs: Vec<PathBuf>,
-    /// The robot file whose [[unknown]]s are fitted.
-    #[arg(long, default_value = "fixtures/robots/taylroach.toml")]
+    /// The robot file whose [[unknown]]s are fitted (their values there are
+    /// where the fit starts).
+    #[arg(long, default_value = "fixtures/robots/taylroach-prior.toml")]
     robot: PathBuf,
     /// A claims file whose claims with role = "calibration" are targets
     /// (the paper's: fixtures/paper.toml).
@@ -36,7 +37,8 @@ pub struct CalibrateArgs {
     /// the first run's own campaign.toml, else protocols/paper.toml).
     #[arg(long)]
     campaign: Option<PathBuf>,
-    /// Station whose robot role the candidates replace (must be emulated).
+    /// Station whose robot role the candidates replace (must be emulated;
+    /// default: the first run's station, else the emulated one).
     #[arg(long)]
     station: Option<PathBuf>,
     /// Twin trials per target and evaluation.
@@ -106,6 +108,27 @@ fn targets_of_run(dir: &Path) -> Result<Vec<Target>> {
             }
         })
         .collect())
+}
+
+/// The station file a run was made on, as its journal names it.
+fn station_of_run(dir: &Path) -> Result<PathBuf> {
+    let events = read_journal(dir).with_context(|| {
+        format!(
+            "{}: not a run directory (no readable journal.jsonl)",
+            dir.display()
+        )
+    })?;
+    events
+        .iter()
+        .find(|e| e["event"] == "run_started")
+        .and_then(|e| e["station_file"].as_str())
+        .map(PathBuf::from)
+        .with_context(|| {
+            format!(
+                "{}: the journal names no station file; give --station",
+                dir.display()
+            )
+        })
 }
 
 /// The calibration claims of a claims file.
@@ -225,10 +248,18 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
         (None, None) => PathBuf::from("protocols/paper.toml"),
     };
     let campaign = load_campaign(&campaign_path)?;
-    let station_path = args
-        .station
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_STATION));
+    let station_path = match (&args.station, args.runs.first()) {
+        (Some(p), _) => p.clone(),
+        (None, Some(run)) => station_of_run(run)?,
+        (None, None) => PathBuf::from(DEFAULT_STATION),
+    };
+    sources.push(format!(
+        "twin: campaign {}, station {}, {} trials per target, seed {}",
+        campaign_path.display(),
+        station_path.display(),
+        args.trials,
+        args.seed
+    ));
     let station = load_station(&station_path)?;
     let robot_text = std::fs::read_to_string(&args.robot)
         .with_context(|| format!("reading {}", args.robot.display()))?;
@@ -331,5 +362,19 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
             .with_context(|| format!("writing {}", out.display()))?;
         println!("calibrated robot file: {}", out.display());
     }
-    Ok(ExitCode::SUCCESS)
+    let loose: Vec<&str> = result
+        .fitted
+        .iter()
+        .filter(|f| f.at_bound() || !f.ci95.is_finite())
+        .map(|f| f.key.as_str())
+        .collect();
+    if loose.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "rig calibrate: not determined or at a bound: {} (widen the bounds, or add targets that measure them)",
+            loose.join(", ")
+        );
+        Ok(ExitCode::from(1))
+    }
 }

@@ -5,7 +5,9 @@
 
 use crate::lab::Lab;
 use crate::paper::Evidence;
-use rig_analysis::stats::{Interval, mean_interval, proportion_interval, rms_interval};
+use rig_analysis::stats::{
+    Interval, mean_interval, prediction_interval, proportion_interval, rms_interval,
+};
 
 fn estimate(i: Interval) -> Evidence {
     Evidence::Estimate {
@@ -40,22 +42,39 @@ impl Lab {
     }
 
     /// The model's error at `hz` as an interval: `(model − m) / m` over the
-    /// run's interval of the measured mean `m`, in %.
+    /// run's interval of the measured mean `m`, in %, with the model itself
+    /// run at both ends of the interval of the friction it was given (the
+    /// slope protocol's few trials). Every end takes the worst of both, so
+    /// the interval is conservative.
     fn model_error(&self, hz: f64) -> Option<Interval> {
         let p = self.predictions.iter().find(|p| (p.0 - hz).abs() < 1e-9)?;
+        let (model_low, model_high) = self
+            .prediction_bounds
+            .iter()
+            .find(|b| (b.0 - hz).abs() < 1e-9)
+            .map_or((p.1, p.1), |b| (b.1, b.2));
         let m = mean_interval(self.open.at(hz)?)?;
-        let err = |measured: f64| (p.1 - measured) / measured * 100.0;
+        let err = |model: f64, measured: f64| (model - measured) / measured * 100.0;
         Some(Interval {
-            value: err(m.value),
-            low: err(m.high),
-            high: err(m.low),
-            lower: err(m.upper),
-            upper: err(m.lower),
+            value: err(p.1, m.value),
+            low: err(model_low, m.high),
+            high: err(model_high, m.low),
+            lower: err(model_low, m.upper),
+            upper: err(model_high, m.lower),
         })
     }
 
-    /// The run's evidence for `measure`.
-    pub(crate) fn evidence(&self, measure: &str) -> Evidence {
+    /// The run's evidence for `measure`; for a published number that is one
+    /// trial (`single`), the timings compare with where one trial of the
+    /// run's would fall, not with the interval of their mean.
+    pub(crate) fn evidence(&self, measure: &str, single: bool) -> Evidence {
+        let timing = |x: &[f64]| {
+            if single {
+                prediction_interval(x)
+            } else {
+                mean_interval(x)
+            }
+        };
         let (name, arg) = measure.split_once('@').unwrap_or((measure, ""));
         let num = arg.parse::<f64>().ok();
         let model = self.model.as_ref();
@@ -81,7 +100,7 @@ impl Lab {
             }
             ("closed_loop_reach_time", Some(c)) => {
                 let times: Vec<f64> = self.turns_at(c).iter().filter_map(|t| t.reach_s).collect();
-                or_none(mean_interval(&times))
+                or_none(timing(&times))
             }
             ("closed_loop_turn_rate", Some(c)) => {
                 // c° over the mean time: the interval of the time, inverted.
@@ -96,11 +115,11 @@ impl Lab {
             }
             ("closed_loop_half_time", Some(c)) => {
                 let times: Vec<f64> = self.turns_at(c).iter().filter_map(|t| t.half_s).collect();
-                or_none(mean_interval(&times))
+                or_none(timing(&times))
             }
             ("closed_loop_peak_time", Some(c)) => {
                 let times: Vec<f64> = self.turns_at(c).iter().filter_map(|t| t.peak_s).collect();
-                or_none(mean_interval(&times))
+                or_none(timing(&times))
             }
             ("model_error", Some(hz)) => or_none(self.model_error(hz)),
             ("model_error_mean", _) => {

@@ -114,27 +114,51 @@ pub(crate) struct Lab {
     pub(crate) steps: Vec<(f64, f64)>,
     pub(crate) model: Option<ModelFigures>,
     pub(crate) predictions: Vec<(f64, f64, f64)>,
+    /// The model's prediction at each leg frequency with the friction at
+    /// the top and at the bottom of its 95 % interval: `(Hz, low, high)`.
+    pub(crate) prediction_bounds: Vec<(f64, f64, f64)>,
     pub(crate) turns: Vec<Turn>,
     /// The open-loop battery's tail reset (°) and actuation (s), from the
     /// run's own campaign.
     pub(crate) flick: Option<(f64, f64)>,
+    /// What else the run's campaign planned.
+    pub(crate) planned: Planned,
+    /// The robot file the run's station names.
+    pub(crate) robot_file: Option<std::path::PathBuf>,
     /// What calibrated the robot file, from its `[calibration]` table.
     pub(crate) calibration_note: Option<String>,
 }
 
-/// The open-loop battery's reset angle and actuation time, as the run's
-/// campaign.toml planned them.
-fn flick_of_campaign(dir: &Path) -> Option<(f64, f64)> {
+/// What the run's campaign.toml planned that the report quotes.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Planned {
+    /// The open-loop battery's tail reset (°) and actuation (s).
+    pub(crate) flick: Option<(f64, f64)>,
+    /// The closed-loop battery's control window, s.
+    pub(crate) control_s: Option<f64>,
+    /// The tail step, °.
+    pub(crate) step_deg: Option<f64>,
+}
+
+fn planned_of_campaign(dir: &Path) -> Planned {
     let path = dir.join("campaign.toml");
-    let text = std::fs::read_to_string(&path).ok()?;
-    let campaign = rig_campaign::plan::parse_campaign(&path, &text).ok()?;
-    campaign.protocols.iter().find_map(|p| match &p.spec {
-        ProtocolSpec::Battery(b) if b.kind == BatteryKind::OpenLoop => {
-            let trial = b.trials.first()?;
-            Some((trial.reset_tail?.0, trial.window_s))
-        }
-        _ => None,
-    })
+    let Some(campaign) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|text| rig_campaign::plan::parse_campaign(&path, &text).ok())
+    else {
+        return Planned::default();
+    };
+    let first = |kind: BatteryKind| {
+        campaign.protocols.iter().find_map(|p| match &p.spec {
+            ProtocolSpec::Battery(b) if b.kind == kind => b.trials.first().cloned(),
+            _ => None,
+        })
+    };
+    Planned {
+        flick: first(BatteryKind::OpenLoop).and_then(|t| Some((t.reset_tail?.0, t.window_s))),
+        control_s: first(BatteryKind::ClosedLoop).map(|t| t.window_s),
+        step_deg: first(BatteryKind::TailStep).and_then(|t| t.condition.command_deg),
+    }
 }
 
 /// A paragraph from a robot file's `[calibration]` table, if it has one.
@@ -197,6 +221,7 @@ impl Lab {
             .and_then(|p| rig_campaign::load_station(Path::new(p)).ok())
             .and_then(|s| s.robot.map(|r| r.robot));
         let calibration_note = robot.as_ref().and_then(|r| calibration_note(&r.source));
+        let robot_file = robot.as_ref().map(|r| r.source.clone());
         let mut params = robot.map(|r| r.params);
         if let (Some(p), Some(curve)) = (params.as_mut(), fitted_motor(dir, &events)) {
             p.motor = curve;
@@ -229,7 +254,8 @@ impl Lab {
                 peak_s: e["extra"]["peak_time_s"].as_f64(),
             })
             .collect();
-        let flick = flick_of_campaign(dir);
+        let planned = planned_of_campaign(dir);
+        let flick = planned.flick;
         let model = params.as_ref().map(model_figures);
         let predictions = match (&params, flick) {
             (Some(p), Some((reset, actuation))) => open
@@ -244,6 +270,23 @@ impl Lab {
                 .collect(),
             _ => Vec::new(),
         };
+        let prediction_bounds = match (&params, flick) {
+            (Some(p), Some((reset, actuation))) => open
+                .keys
+                .iter()
+                .filter_map(|&hz| {
+                    let mu = rig_analysis::stats::mean_interval(slope.at(hz)?)?;
+                    // More friction, less yaw: the top of the friction's
+                    // interval gives the bottom of the prediction's.
+                    Some((
+                        hz,
+                        open_loop(p, mu.high, reset, actuation),
+                        open_loop(p, mu.low.max(0.0), reset, actuation),
+                    ))
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
         Lab {
             events,
             params,
@@ -254,8 +297,11 @@ impl Lab {
             steps,
             model,
             predictions,
+            prediction_bounds,
             turns,
             flick,
+            planned,
+            robot_file,
             calibration_note,
         }
     }

@@ -380,7 +380,8 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
                 y_label: "turn at the end of control (°)".into(),
                 series,
             },
-            "Fig. 13: each trial's turn at the end of the 0.33 s control window; crosses mark trials whose tail hit its stop.",
+            &format!("Fig. 13: each trial's turn at the end of the {} control window; crosses mark trials whose tail hit its stop.",
+                lab.planned.control_s.map_or("gyro".into(), |c| format!("{c} s"))),
         );
     }
 }
@@ -428,7 +429,12 @@ pub(crate) fn tail_step(lab: &Lab, dir: &Path, out: &mut Out) {
                             points,
                         }],
                     },
-                    "The tail position loop's response to a 90° step (first trial).",
+                    &format!(
+                        "The tail position loop's response to a {} step (first trial).",
+                        lab.planned
+                            .step_deg
+                            .map_or("commanded".into(), |d| format!("{d}°"))
+                    ),
                 );
             }
         }

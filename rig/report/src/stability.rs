@@ -123,9 +123,45 @@ pub fn write_stability(
         )),
         Block::Table(head.clone(), rows.clone()),
         Block::Heading(2, "Stop hits pooled over every run".into()),
-        Block::Para("Closed-loop trials whose tail hit its stop inside the control window, over all runs, with the Clopper–Pearson 95 % interval. The paper saw 1 in 10 at 90° (Fig. 13), whose own interval is 0.003 to 0.445.".into()),
+        Block::Para("Closed-loop trials whose tail hit its stop inside the control window, over all runs, with the Clopper–Pearson 95 % interval. A rate the paper states is judged on the pooled trials: consistent when the paper's rate lies inside the pooled interval.".into()),
         Block::Table(hit_head.clone(), hit_rows.clone()),
     ];
+    let mut blocks = blocks;
+    for c in claims
+        .iter()
+        .filter(|c| c.measure.starts_with("closed_loop_stop_hits@"))
+    {
+        let Some(command) = c
+            .measure
+            .split_once('@')
+            .and_then(|(_, a)| a.parse::<f64>().ok())
+        else {
+            continue;
+        };
+        let Some(&(_, hits, n)) = turns.iter().find(|t| (t.0 - command).abs() < 1e-9) else {
+            continue;
+        };
+        let paper_n = c.trials.unwrap_or(0);
+        let paper = proportion_interval((c.value * paper_n as f64).round() as usize, paper_n);
+        let pooled = proportion_interval(hits, n);
+        if let Some(pooled) = pooled {
+            let consistent = pooled.low <= c.value && c.value <= pooled.high;
+            blocks.push(Block::Para(format!(
+                "{} ({}): the paper's {} ({}) against {hits} of {n} pooled here, 95 % interval {} to {}: {}.{}",
+                c.what,
+                c.source,
+                f(c.value, 3),
+                paper.map_or(String::new(), |p| format!("{} of {paper_n}, its own interval {} to {}", (c.value * paper_n as f64).round(), f(p.low, 3), f(p.high, 3))),
+                f(pooled.low, 3),
+                f(pooled.high, 3),
+                if consistent { "consistent" } else { "inconsistent" },
+                match (&c.note, consistent) {
+                    (Some(note), false) => format!(" Why: {note}."),
+                    _ => String::new(),
+                }
+            )));
+        }
+    }
     let md = out.join("stability.md");
     let file = |path: &Path, text: &str| {
         write_atomic(path, text.as_bytes()).map_err(|e| ReportError::File {

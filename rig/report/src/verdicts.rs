@@ -45,7 +45,7 @@ pub(crate) fn judge<'a>(lab: &Lab, claims: &'a [Claim]) -> Vec<Judged<'a>> {
             let evidence = if claim.measure == "none" {
                 Evidence::None
             } else {
-                lab.evidence(&claim.measure)
+                lab.evidence(&claim.measure, claim.trials == Some(1))
             };
             let verdict = claim.judge(&evidence);
             Judged {
@@ -208,7 +208,7 @@ pub(crate) fn blocks(lab: &Lab, judged: &[Judged]) -> (Vec<Block>, String) {
     let mut blocks = vec![
         Block::Heading(2, "The paper against this run".into()),
         Block::Para(format!(
-            "Held-out predictions measured on the robot: {} of {} consistent, {} inconsistent, {} not measured. The paper's model for this robot file: {} of {} consistent. {} claims calibrated or set the twin (fixtures/robots/taylroach.toml says which): they are shown below and never counted. A stated value is consistent when it lies inside the run's 95 % interval widened by the paper's printing precision; a bound is judged one-sided; see fixtures/paper.toml for every rule and its rationale.",
+            "Held-out predictions measured on the robot: {} of {} consistent, {} inconsistent, {} not measured. The paper's model for this robot file: {} of {} consistent. {} claims calibrated or set the twin ({} says which): they are shown below and never counted. A stated value is consistent when it lies inside the run's 95 % interval widened by the paper's printing precision; a bound is judged one-sided; see fixtures/paper.toml for every rule and its rationale.",
             count(&predicted, Verdict::Consistent),
             predicted.len(),
             count(&predicted, Verdict::Inconsistent),
@@ -216,6 +216,9 @@ pub(crate) fn blocks(lab: &Lab, judged: &[Judged]) -> (Vec<Block>, String) {
             count(&model, Verdict::Consistent),
             model.len(),
             calibration.len(),
+            lab.robot_file
+                .as_ref()
+                .map_or("the robot file".into(), |p| p.display().to_string()),
         )),
         Block::Heading(3, "Predictions, measured on the robot".into()),
         Block::Table(head.clone(), predicted.iter().map(|j| row(j)).collect()),
