@@ -68,7 +68,7 @@ pub fn html(title: &str, blocks: &[Block]) -> String {
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>",
         escape(title)
     );
-    s.push_str("<style>body{font-family:sans-serif;max-width:960px;margin:2em auto;padding:0 1em;color:#222}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}figure{margin:1.5em 0}figcaption{font-style:italic}</style>\n</head>\n<body>\n");
+    s.push_str("<style>body{font-family:sans-serif;max-width:960px;margin:2em auto;padding:0 1em;color:#222}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child,td.text{text-align:left}figure{margin:1.5em 0}figcaption{font-style:italic}</style>\n</head>\n<body>\n");
     for b in blocks {
         match b {
             Block::Heading(level, text) => {
@@ -86,7 +86,12 @@ pub fn html(title: &str, blocks: &[Block]) -> String {
                 for r in rows {
                     s.push_str("<tr>");
                     for c in r {
-                        let _ = write!(s, "<td>{}</td>", escape(c));
+                        // Numbers line up on the right, prose reads from the left.
+                        if c.starts_with(char::is_alphabetic) {
+                            let _ = write!(s, "<td class=\"text\">{}</td>", escape(c));
+                        } else {
+                            let _ = write!(s, "<td>{}</td>", escape(c));
+                        }
                     }
                     s.push_str("</tr>\n");
                 }
