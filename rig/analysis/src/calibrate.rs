@@ -147,6 +147,9 @@ pub struct Calibration {
     pub evaluations: usize,
     /// The robot file with the fitted values written in.
     pub robot_text: String,
+    /// Covariance of the fitted values, in their own units (row and column
+    /// per unknown, in `fitted`'s order); `None` when not determined.
+    pub covariance: Option<Vec<Vec<f64>>>,
 }
 
 /// Why a calibration could not run.
@@ -382,13 +385,49 @@ fn residual_vector(targets: &[Target], e: &Evaluation, sigma: &[f64]) -> DVector
     )
 }
 
-/// The twin's means for the problem's targets with the robot file as it is
-/// (`problem.robot_text`): what a calibration predicts for targets it was
-/// not fitted on.
-pub fn predict(problem: &Problem) -> Result<Vec<Residual>, CalibrateError> {
+/// What `fit` predicts for the problem's targets (ones it was not fitted
+/// on): the twin's means with the fitted robot file (`problem.robot_text`
+/// must be `fit.robot_text`), each σ holding the fitted values' own
+/// uncertainty too, `J C Jᵀ` with the means' derivatives `J` taken by
+/// central differences over ±10 % of each value.
+pub fn predict(problem: &Problem, fit: &Calibration) -> Result<Vec<Residual>, CalibrateError> {
+    let robot = parse_robot(problem.robot_path, problem.robot_text, None)?;
+    let unknowns: Vec<Unknown> = fit
+        .fitted
+        .iter()
+        .filter_map(|f| robot.unknowns.iter().find(|u| u.key == f.key).cloned())
+        .collect();
     let mut runner = Runner::new(problem)?;
-    let e = runner.evaluate(&[], &[])?;
-    let sigma = sigmas(&problem.targets, &e);
+    let values: Vec<f64> = unknowns.iter().map(|u| u.value).collect();
+    let e = runner.evaluate(&values, &unknowns)?;
+    let mut sigma = sigmas(&problem.targets, &e);
+    if let Some(c) = fit
+        .covariance
+        .as_ref()
+        .filter(|_| unknowns.len() == fit.fitted.len())
+    {
+        let mut jacobian = vec![vec![0.0; unknowns.len()]; problem.targets.len()];
+        for (j, u) in unknowns.iter().enumerate() {
+            let h = (0.1 * u.value.abs()).max(1e-3 * (u.bounds[1] - u.bounds[0]));
+            let (mut up, mut down) = (values.clone(), values.clone());
+            up[j] = (up[j] + h).min(u.bounds[1]);
+            down[j] = (down[j] - h).max(u.bounds[0]);
+            let e_up = runner.evaluate(&up, &unknowns)?;
+            let e_down = runner.evaluate(&down, &unknowns)?;
+            for (i, row) in jacobian.iter_mut().enumerate() {
+                row[j] = (e_up.means[i] - e_down.means[i]) / (up[j] - down[j]);
+            }
+        }
+        for (i, row) in jacobian.iter().enumerate() {
+            let mut var = 0.0;
+            for (j, a) in row.iter().enumerate() {
+                for (k, b) in row.iter().enumerate() {
+                    var += a * c[j][k] * b;
+                }
+            }
+            sigma[i] = (sigma[i] * sigma[i] + var.max(0.0)).sqrt();
+        }
+    }
     Ok(problem
         .targets
         .iter()
@@ -578,12 +617,18 @@ pub fn calibrate(problem: &Problem) -> Result<Calibration, CalibrateError> {
     // Six significant figures are far inside every interval.
     let rounded: Vec<f64> = values.iter().map(|v| round6(*v)).collect();
     let (robot_text, _) = runner.robot(&rounded, &unknowns)?;
+    let covariance = covariance.map(|c| {
+        (0..p)
+            .map(|i| (0..p).map(|j| c[(i, j)] * span[i] * span[j]).collect())
+            .collect()
+    });
     Ok(Calibration {
         fitted,
         residuals,
         iterations,
         evaluations: runner.evaluations,
         robot_text,
+        covariance,
     })
 }
 

@@ -308,11 +308,14 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
             ..*problem
         })?;
         print_fit(&half);
-        let predicted = predict(&Problem {
-            robot_text: &half.robot_text,
-            targets: held_out,
-            ..*problem
-        })?;
+        let predicted = predict(
+            &Problem {
+                robot_text: &half.robot_text,
+                targets: held_out,
+                ..*problem
+            },
+            &half,
+        )?;
         split_lines.push(format!(
             "fitted on {}: {}",
             names(&fit_on),
