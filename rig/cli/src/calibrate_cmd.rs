@@ -155,12 +155,19 @@ fn targets_of_claims(path: &Path, only: &[String]) -> Result<Vec<Target>> {
                 c.measure
             );
         };
+        let Some(n) = c.trials.filter(|n| *n >= 2) else {
+            bail!(
+                "{}: calibration claim {} needs trials = N (at least 2): how many trials the paper's mean stands on sets its standard error",
+                path.display(),
+                c.id
+            );
+        };
         targets.push(Target {
             label: c.id.clone(),
             measure,
             value: c.value,
             se: None,
-            n: c.trials.unwrap_or(10),
+            n,
         });
     }
     for id in only {
