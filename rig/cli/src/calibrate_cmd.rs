@@ -41,19 +41,19 @@ pub struct CalibrateArgs {
     /// default: the first run's station, else the emulated one).
     #[arg(long)]
     station: Option<PathBuf>,
-    /// Twin trials per target and evaluation.
-    #[arg(long, default_value_t = 10)]
-    trials: usize,
+    /// Twin trials per target and evaluation (2 to 1000).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(2..=1000))]
+    trials: u16,
     /// Seed of the twin's trials.
     #[arg(long, default_value_t = 7)]
     seed: u64,
-    /// Most Levenberg–Marquardt iterations.
-    #[arg(long, default_value_t = 12)]
-    iterations: usize,
+    /// Most Levenberg–Marquardt iterations (0 to 200; 0 only evaluates).
+    #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u16).range(0..=200))]
+    iterations: u16,
     /// Spread starting points (a Halton sequence over the bounds) tried
     /// besides the file's values; the best starts the local fit.
-    #[arg(long, default_value_t = 0)]
-    starts: usize,
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1000))]
+    starts: u16,
     /// A split test first: fit on these targets only (claim ids, or run
     /// measures as the residual table names them), predict the others with
     /// that fit, and record the outcome.
@@ -282,10 +282,10 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
         station: &station,
         campaign: &campaign,
         targets: targets.clone(),
-        trials: args.trials,
+        trials: usize::from(args.trials),
         seed: args.seed,
-        max_iterations: args.iterations,
-        starts: args.starts,
+        max_iterations: usize::from(args.iterations),
+        starts: usize::from(args.starts),
     };
     let mut split_lines = Vec::new();
     let problem = &problem;
