@@ -89,6 +89,21 @@ pub struct Problem<'a> {
     pub max_iterations: usize,
     /// Spread starting points tried besides the file's values.
     pub starts: usize,
+    /// Told at the start of every iteration (a fit takes minutes).
+    pub progress: Option<&'a (dyn Fn(&Progress) + Sync)>,
+}
+
+/// Where a fit stands at the start of an iteration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    /// The iteration, from 1.
+    pub iteration: usize,
+    /// The sum of squared normalised residuals.
+    pub cost: f64,
+    /// The unknowns' values, in the robot file's order.
+    pub values: Vec<f64>,
+    /// Twin evaluations so far.
+    pub evaluations: usize,
 }
 
 /// A fitted unknown.
@@ -508,12 +523,13 @@ pub fn calibrate(problem: &Problem) -> Result<Calibration, CalibrateError> {
         let jtj = jacobian.transpose() * &jacobian;
         let gradient = jacobian.transpose() * &r;
         let cost = r.norm_squared();
-        if std::env::var_os("RIG_CALIBRATE_TRACE").is_some() {
-            eprintln!(
-                "iteration {iterations}: cost {cost:.3} at {:?}, means {:?}",
-                to_value(&u),
-                at.means
-            );
+        if let Some(report) = problem.progress {
+            report(&Progress {
+                iteration: iterations,
+                cost,
+                values: to_value(&u),
+                evaluations: runner.evaluations,
+            });
         }
         let mut improved = false;
         for _ in 0..6 {

@@ -114,6 +114,7 @@ fn recovers(data_seed: u64) {
         seed: data_seed + 1000,
         max_iterations: 12,
         starts: 0,
+        progress: None,
     };
     let fit = calibrate(&problem).unwrap();
     for (f, truth) in fit.fitted.iter().zip(&truth_values) {

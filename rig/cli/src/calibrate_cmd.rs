@@ -8,7 +8,8 @@ use crate::table::Table;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rig_analysis::calibrate::{
-    Calibration, Problem, Target, TargetMeasure, calibrate, predict, with_provenance, with_unknowns,
+    Calibration, Problem, Progress, Target, TargetMeasure, calibrate, predict, with_provenance,
+    with_unknowns,
 };
 use rig_analysis::stats::describe;
 use rig_campaign::runner::read_journal;
@@ -286,6 +287,19 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
         seed: args.seed,
         max_iterations: usize::from(args.iterations),
         starts: usize::from(args.starts),
+        progress: Some(&|p: &Progress| {
+            eprintln!(
+                "  iteration {}: cost {:.3} after {} twin evaluations, at {}",
+                p.iteration,
+                p.cost,
+                p.evaluations,
+                p.values
+                    .iter()
+                    .map(|v| format!("{v:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }),
     };
     let mut split_lines = Vec::new();
     let problem = &problem;
