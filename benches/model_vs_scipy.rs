@@ -41,7 +41,10 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let robot_file = root.join("fixtures/robots/taylroach.toml");
     let p = load_robot(&robot_file, None).expect("fixture").params;
-    let trials = [("free_fall", 0.0), ("friction_0.2", 0.2)];
+    // The friction trial must slide from the first instant, as the SciPy
+    // side assumes (it has no stick phase): mu = 0.1 is below where the
+    // calibrated robot's tail can still break its body loose (about 0.17).
+    let trials = [("free_fall", 0.0), ("friction_0.1", 0.1)];
     let mut rig = Vec::new();
     for (name, mu) in trials {
         let reference = rate(&p, mu, 1e-6);
@@ -98,9 +101,10 @@ fn main() {
         let s = &scipy[*name];
         let Some(s_median) = s["median_s"].as_f64() else {
             println!(
-                "{name}: SciPy found no setting within the tolerance ({})",
+                "{name}: SciPy found no setting within the tolerance ({}): no ratio, so the target counts as missed",
                 s["error"]
             );
+            slowest_ratio = 0.0;
             continue;
         };
         let ratio = s_median / median;

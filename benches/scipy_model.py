@@ -5,7 +5,7 @@ scipy.integrate.solve_ivp, to time rig against the SciPy a lab would use.
 
 Reads the same fixture files as rig (fixtures/robots/taylroach.toml and its
 motor), integrates the 150 ms free-fall flick and a 150 ms flick sliding on
-mu = 0.2, and prints JSON: for each trial, its high-accuracy result, and the
+mu = 0.1, and prints JSON: for each trial, its high-accuracy result, and the
 loosest rtol (with atol scaled to match) whose result is within the given
 relative tolerance of the reference rig hands in, with its median wall time.
 
@@ -83,7 +83,7 @@ def timed(p, mu, rtol, repeats=15):
 
 def main():
     robot, tolerance = sys.argv[1], float(sys.argv[2])
-    refs = {"free_fall": (0.0, float(sys.argv[3])), "friction_0.2": (0.2, float(sys.argv[4]))}
+    refs = {"free_fall": (0.0, float(sys.argv[3])), "friction_0.1": (0.1, float(sys.argv[4]))}
     p = load(robot)
     out = {"scipy": __import__("scipy").__version__, "numpy": np.__version__, "method": "DOP853", "tolerance": tolerance}
     for name, (mu, rig_ref) in refs.items():
