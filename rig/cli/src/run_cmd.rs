@@ -199,11 +199,6 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         resume: args.resume.clone(),
     };
     let virtual_time = station.virtual_time();
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .start_paused(virtual_time)
-        .build()
-        .context("starting the async runtime")?;
     let mut bars = Bars {
         bar: None,
         visible: !args.quiet && std::io::stderr().is_terminal(),
@@ -215,22 +210,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         station.name,
         if virtual_time { ", virtual time" } else { "" }
     );
-    let outcome = runtime.block_on(async {
-        let (stop, cancel) = tokio::sync::watch::channel(false);
-        tokio::spawn(async move {
-            shutdown_signal().await;
-            let _ = stop.send(true);
-        });
-        run_campaign(
-            &campaign,
-            &station,
-            &options,
-            &mut bars,
-            &PaperTrials,
-            cancel,
-        )
-        .await
-    });
+    let outcome = run_stoppable(&campaign, &station, &options, &mut bars)?;
     let outcome = match outcome {
         Ok(o) => o,
         Err(e @ (RunError::Protocol { .. } | RunError::Interrupted { .. })) => {
@@ -260,6 +240,29 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     })
 }
 
+/// Run `campaign` on `station` on a runtime of its own (paused on a
+/// virtual-time station), stopped safely by Ctrl-C or SIGTERM.
+fn run_stoppable(
+    campaign: &Campaign,
+    station: &Station,
+    options: &RunOptions,
+    observer: &mut Bars,
+) -> Result<Result<rig_campaign::RunOutcome, RunError>> {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .start_paused(station.virtual_time())
+        .build()
+        .context("starting the async runtime")?;
+    Ok(runtime.block_on(async {
+        let (stop, cancel) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            shutdown_signal().await;
+            let _ = stop.send(true);
+        });
+        run_campaign(campaign, station, options, observer, &PaperTrials, cancel).await
+    }))
+}
+
 /// Run `campaign` once per seed, quietly, then the stability table.
 fn run_seeds(
     args: &RunArgs,
@@ -278,37 +281,16 @@ fn run_seeds(
     std::fs::create_dir_all(&sweep).with_context(|| format!("creating {}", sweep.display()))?;
     let mut dirs = Vec::new();
     for (i, &seed) in seeds.iter().enumerate() {
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .start_paused(true)
-            .build()
-            .context("starting the async runtime")?;
         let options = RunOptions {
             out_root: sweep.clone(),
             seed: Some(seed),
             resume: None,
         };
-        let outcome = runtime.block_on(async {
-            let (stop, cancel) = tokio::sync::watch::channel(false);
-            tokio::spawn(async move {
-                shutdown_signal().await;
-                let _ = stop.send(true);
-            });
-            let mut quiet = Bars {
-                bar: None,
-                visible: false,
-            };
-            run_campaign(
-                campaign,
-                station,
-                &options,
-                &mut quiet,
-                &PaperTrials,
-                cancel,
-            )
-            .await
-        });
-        let outcome = match outcome {
+        let mut quiet = Bars {
+            bar: None,
+            visible: false,
+        };
+        let outcome = match run_stoppable(campaign, station, &options, &mut quiet)? {
             Ok(o) => o,
             Err(e) => {
                 eprintln!("rig run: seed {seed}: {e}");

@@ -95,10 +95,13 @@ pub fn write_stability(
     ]
     .map(String::from)
     .to_vec();
-    let hit_rows: Vec<Vec<String>> = turns
+    let pooled: Vec<_> = turns
         .iter()
-        .map(|(c, hits, n)| {
-            let i = proportion_interval(*hits, *n);
+        .map(|&(c, hits, n)| (c, hits, n, proportion_interval(hits, n)))
+        .collect();
+    let hit_rows: Vec<Vec<String>> = pooled
+        .iter()
+        .map(|(c, hits, n, i)| {
             vec![
                 f(*c, 0),
                 n.to_string(),
@@ -193,10 +196,9 @@ pub fn write_stability(
     ]
     .map(String::from)
     .to_vec();
-    let hit_csv: Vec<Vec<String>> = turns
+    let hit_csv: Vec<Vec<String>> = pooled
         .iter()
-        .map(|(c, hits, n)| {
-            let i = proportion_interval(*hits, *n);
+        .map(|(c, hits, n, i)| {
             vec![
                 format!("{c}"),
                 n.to_string(),
