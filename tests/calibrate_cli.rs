@@ -97,6 +97,14 @@ fn refusals_name_what_is_wrong() {
     let (code, _, stderr) = rig(&["calibrate", "fixtures"]);
     assert_eq!(code, 2);
     assert!(stderr.contains("fixtures: not a run directory"), "{stderr}");
+    // A device that never ends is refused before it is read, not read until
+    // memory runs out (the first calibrate read its files unbounded).
+    let (code, _, stderr) = rig(&["calibrate", "--claims", "/dev/zero"]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("/dev/zero: cannot read: not a regular file"),
+        "{stderr}"
+    );
     let dir = scratch("calibrate-refusals");
     let robot = dir.join("known.toml");
     std::fs::write(&robot, robot_file(&[])).unwrap();

@@ -281,12 +281,30 @@ impl Checker<'_> {
     }
 }
 
-/// Read a text file, or an error naming it.
+/// Largest description file read, bytes: far above any real one, far below
+/// what a device such as `/dev/zero` would pour in.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
+/// Read a text file, or an error naming it. Only regular files up to
+/// [`MAX_FILE_BYTES`] are read.
 pub fn read(path: &Path) -> Result<String, FixtureError> {
-    std::fs::read_to_string(path).map_err(|error| FixtureError::Read {
+    let fail = |error| FixtureError::Read {
         path: path.to_path_buf(),
         error,
-    })
+    };
+    let meta = std::fs::metadata(path).map_err(fail)?;
+    if !meta.is_file() {
+        return Err(fail(std::io::Error::other(
+            "not a regular file (give a .toml file, not a device, folder or pipe)",
+        )));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(fail(std::io::Error::other(format!(
+            "{} bytes, over the limit of {MAX_FILE_BYTES}",
+            meta.len()
+        ))));
+    }
+    std::fs::read_to_string(path).map_err(fail)
 }
 
 /// Deserialize `text` (from `path`) into a raw schema, or a located error.

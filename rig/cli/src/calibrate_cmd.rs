@@ -134,8 +134,7 @@ fn station_of_run(dir: &Path) -> Result<PathBuf> {
 
 /// The calibration claims of a claims file.
 fn targets_of_claims(path: &Path, only: &[String]) -> Result<Vec<Target>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = rig_campaign::fixtures::read(path)?;
     let claims =
         rig_report::paper::parse_claims(&text).with_context(|| format!("{}", path.display()))?;
     let mut targets = Vec::new();
@@ -269,8 +268,7 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
         args.seed
     ));
     let station = load_station(&station_path)?;
-    let robot_text = std::fs::read_to_string(&args.robot)
-        .with_context(|| format!("reading {}", args.robot.display()))?;
+    let robot_text = rig_campaign::fixtures::read(&args.robot)?;
     eprintln!(
         "calibrating {} on {} target(s) with the twin ({} trials each per evaluation)...",
         args.robot.display(),
