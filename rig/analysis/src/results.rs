@@ -50,23 +50,54 @@ pub struct ConditionSummary {
     pub unit: String,
 }
 
-/// Read `results.csv`.
+/// Read `results.csv` (columns found by their header names).
 pub fn load_results(path: &Path) -> Result<Vec<TrialRow>, String> {
     let mut reader =
         csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| format!("{}: no column {name:?}", path.display()))
+    };
+    let [protocol, kind, trial, leg_hz, command_deg, result, unit, hit_stop] = [
+        "protocol",
+        "kind",
+        "trial",
+        "leg_hz",
+        "command_deg",
+        "result",
+        "unit",
+        "hit_stop",
+    ]
+    .map(column);
+    let (protocol, kind, trial, leg_hz, command_deg, result, unit, hit_stop) = (
+        protocol?,
+        kind?,
+        trial?,
+        leg_hz?,
+        command_deg?,
+        result?,
+        unit?,
+        hit_stop?,
+    );
     let mut rows = Vec::new();
     for record in reader.records() {
         let r = record.map_err(|e| format!("{}: {e}", path.display()))?;
         let opt = |i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
         rows.push(TrialRow {
-            protocol: r.get(0).unwrap_or("").into(),
-            kind: r.get(1).unwrap_or("").into(),
-            trial: r.get(2).and_then(|v| v.parse().ok()).unwrap_or(0),
-            leg_hz: opt(3),
-            command_deg: opt(4),
-            result: opt(6).unwrap_or(f64::NAN),
-            unit: r.get(7).unwrap_or("").into(),
-            hit_stop: r.get(8).and_then(|v| v.parse().ok()),
+            protocol: r.get(protocol).unwrap_or("").into(),
+            kind: r.get(kind).unwrap_or("").into(),
+            trial: r.get(trial).and_then(|v| v.parse().ok()).unwrap_or(0),
+            leg_hz: opt(leg_hz),
+            command_deg: opt(command_deg),
+            result: opt(result).unwrap_or(f64::NAN),
+            unit: r.get(unit).unwrap_or("").into(),
+            hit_stop: r.get(hit_stop).and_then(|v| v.parse().ok()),
         });
     }
     Ok(rows)

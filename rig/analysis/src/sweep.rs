@@ -74,7 +74,7 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepFileError> {
         column("point")?,
         column("mode")?,
         column("speed_rpm")?,
-        column("torque_N_m")?,
+        column("torque_n_m")?,
         column("ramp_rate_rpm_s")?,
     );
     let mut rows: Vec<(usize, String, f64, f64)> = Vec::new();

@@ -4,10 +4,15 @@
 //! devices, emulators and model below.
 
 pub mod fixtures;
+pub mod limits;
 pub mod location;
 pub mod operator;
 pub mod plan;
 pub mod protocols;
+pub mod record;
+pub mod results;
+pub mod resume;
+mod robot_run;
 pub mod runner;
 pub mod simulate;
 pub mod station;
@@ -17,5 +22,6 @@ pub mod trials;
 
 pub use fixtures::{FixtureError, load_motor, load_robot};
 pub use plan::{Campaign, load_campaign};
+pub use resume::{RecordedRun, load_run};
 pub use runner::{Observer, RunError, RunOptions, RunOutcome, run_campaign};
 pub use station::{Station, load_station};

@@ -2,17 +2,22 @@
 //! over an in-process pipe, or a serial port), runs the protocols in order,
 //! and keeps everything in the run store. A protocol that fails stops the
 //! campaign, after its data so far is written and the hardware released.
+//! The robot protocols' loops are in `robot_run`, the sweep's in
+//! `sweep_run`, and what a resume checks in `resume`.
 
+use crate::limits::{Breach, breaches};
 use crate::plan::{Campaign, Protocol, ProtocolSpec};
 use crate::protocols::Evaluator;
-use crate::protocols::batteries::Battery;
-use crate::protocols::slope::SlopeFriction;
+use crate::record::inputs::{self, snapshot};
+use crate::record::lock::LockError;
+use crate::record::{
+    Event, Journal, PlannedProtocol, RecordError, RunFailed, RunFinished, RunResumed, RunStarted,
+    Standing, sha256_hex,
+};
 use crate::station::Station;
-use crate::store::RunStore;
-use crate::trials::{Bench, TrialRobot, robot_trial, slope_trial, telemetry_csv, trial_seed};
-use rig_devices::Robot;
+use crate::store::{RunStore, StoreError};
+use crate::trials::Bench;
 use rig_devices::transport::TransportError;
-use serde_json::{Value, json};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
@@ -56,14 +61,17 @@ impl Observer for Quiet {
 }
 
 /// Where and how to run.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     /// Folder that run directories go in.
     pub out_root: PathBuf,
-    /// Seed instead of the campaign's.
+    /// Seed instead of the campaign's (a resume keeps the run's own).
     pub seed: Option<u64>,
-    /// Continue this run directory instead of starting a new one.
+    /// Continue this run directory instead of starting a new one; the
+    /// campaign and station must be the run's own copies ([`load_run`]).
     pub resume: Option<PathBuf>,
+    /// The claims file's text, kept in the run for its report.
+    pub claims: Option<String>,
 }
 
 /// One protocol's result.
@@ -84,6 +92,15 @@ pub struct RunOutcome {
     pub dir: PathBuf,
     /// Each protocol's result.
     pub results: Vec<ProtocolResult>,
+    /// The campaign's limits its data falls outside.
+    pub breaches: Vec<Breach>,
+}
+
+impl RunOutcome {
+    /// The exit status: 0 when every limit holds, 1 when one does not.
+    pub fn exit_code(&self) -> u8 {
+        if self.breaches.is_empty() { 0 } else { 1 }
+    }
 }
 
 /// A run that could not finish.
@@ -97,6 +114,12 @@ pub enum RunError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// Another process writes the run.
+    #[error(transparent)]
+    Lock(#[from] LockError),
+    /// The journal is damaged or missing.
+    #[error(transparent)]
+    Record(#[from] RecordError),
     /// The station cannot run the campaign.
     #[error("{0}")]
     Station(String),
@@ -133,6 +156,26 @@ pub enum RunError {
     },
 }
 
+impl RunError {
+    /// The run directory the error leaves data in, if it got that far.
+    pub fn run_dir(&self) -> Option<&Path> {
+        match self {
+            RunError::Protocol { dir, .. } | RunError::Interrupted { dir, .. } => Some(dir),
+            _ => None,
+        }
+    }
+}
+
+impl From<StoreError> for RunError {
+    fn from(e: StoreError) -> Self {
+        match e {
+            StoreError::Io { path, source } => RunError::Store { dir: path, source },
+            StoreError::Lock(l) => RunError::Lock(l),
+            StoreError::Record(r) => RunError::Record(r),
+        }
+    }
+}
+
 pub(crate) fn store_error(dir: &std::path::Path) -> impl Fn(std::io::Error) -> RunError + '_ {
     move |source| RunError::Store {
         dir: dir.to_path_buf(),
@@ -140,41 +183,31 @@ pub(crate) fn store_error(dir: &std::path::Path) -> impl Fn(std::io::Error) -> R
     }
 }
 
+pub use crate::resume::{RecordedRun, load_run};
+pub use crate::results::results_csv;
 pub use crate::sweep_run::{readings_csv, readings_file};
 
 /// What the journal says is already done, for `--resume`.
 #[derive(Debug, Default)]
 pub(crate) struct Done {
-    protocols: HashSet<String>,
-    trials: HashSet<(String, usize)>,
+    pub(crate) protocols: HashSet<String>,
+    pub(crate) trials: HashSet<(String, usize)>,
 }
 
-fn done_from_journal(events: &[Value]) -> Done {
+fn done_from_journal(journal: &Journal) -> Done {
     let mut done = Done::default();
-    for e in events {
-        let protocol = e["protocol"].as_str().unwrap_or_default().to_string();
-        match e["event"].as_str() {
-            Some("protocol_done") => {
-                done.protocols.insert(protocol);
+    for e in journal.events() {
+        match e {
+            Event::ProtocolDone(p) => {
+                done.protocols.insert(p.protocol.clone());
             }
-            Some("trial_done") => {
-                if let Some(t) = e["trial"].as_u64() {
-                    done.trials.insert((protocol, t as usize));
-                }
+            Event::TrialDone(t) => {
+                done.trials.insert((t.protocol.clone(), t.trial));
             }
             _ => {}
         }
     }
     done
-}
-
-/// The journal's events (a line cut short by a crash is skipped).
-pub fn read_journal(dir: &Path) -> std::io::Result<Vec<Value>> {
-    let text = std::fs::read_to_string(dir.join(crate::store::JOURNAL))?;
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
 }
 
 /// Resolves when the run is cancelled.
@@ -205,274 +238,30 @@ impl Context<'_, '_> {
         self.store.dir().to_path_buf()
     }
 
-    pub(crate) fn record(&mut self, event: &str, fields: Value) -> Result<(), RunError> {
+    pub(crate) fn record(&mut self, event: Event) -> Result<(), RunError> {
         let dir = self.dir();
-        self.store.record(event, fields).map_err(store_error(&dir))
+        self.store.record(event).map_err(store_error(&dir))
     }
 
-    /// Record the robot's identification once per run, for provenance.
-    async fn identify(&mut self, robot: &mut TrialRobot, protocol: &str) -> Result<(), RunError> {
-        if self.identified {
-            return Ok(());
-        }
-        let id = robot
-            .robot
-            .who_am_i()
-            .await
-            .map_err(|e| trial_failed(protocol, "identifying the robot", e, self.dir()))?;
-        self.identified = true;
-        self.record(
-            "device",
-            json!({"role": "robot", "address": robot.robot.address(), "id": id}),
-        )
-    }
-
-    /// Stop the robot after an interruption and say what happened.
-    async fn interrupted(&mut self, robot: &mut TrialRobot, during: String) -> RunError {
-        let stopped = robot.robot.stop().await;
-        let motors_off = robot
-            .twin
-            .as_ref()
-            .map(|t| t.lock().expect("twin lock").motors_off());
-        let safety = match (&stopped, motors_off) {
-            (Ok(()), Some(true)) => format!(
-                "sent stop to robot 0x{:04X}; its motors are off",
-                robot.robot.address()
-            ),
-            (Ok(()), _) => format!("sent stop to robot 0x{:04X}", robot.robot.address()),
-            (Err(e), _) => format!("stop to the robot FAILED ({e}): switch it off by hand"),
-        };
-        let _ = self.record(
-            "interrupted",
-            json!({"during": during, "robot_stopped": stopped.is_ok(), "motors_off": motors_off}),
-        );
-        RunError::Interrupted {
-            during,
-            safety,
-            dir: self.dir(),
-        }
+    pub(crate) fn write_data(&mut self, file: &str, bytes: &[u8]) -> Result<PathBuf, RunError> {
+        let dir = self.dir();
+        self.store
+            .write_data(file, bytes)
+            .map_err(store_error(&dir))
     }
 }
 
-fn trial_failed(protocol: &str, what: &str, e: impl std::fmt::Display, dir: PathBuf) -> RunError {
+pub(crate) fn trial_failed(
+    protocol: &str,
+    what: &str,
+    e: impl std::fmt::Display,
+    dir: PathBuf,
+) -> RunError {
     RunError::Protocol {
         protocol: protocol.to_string(),
         message: format!("{what}: {e}"),
         dir,
     }
-}
-
-async fn run_battery(
-    cx: &mut Context<'_, '_>,
-    position: usize,
-    battery: &Battery,
-) -> Result<ProtocolResult, RunError> {
-    let total = battery.trials.len();
-    cx.observer
-        .protocol_started(&battery.name, battery.kind.name(), total);
-    let mut ran = 0;
-    for trial in &battery.trials {
-        if cx
-            .done
-            .trials
-            .contains(&(battery.name.clone(), trial.index))
-        {
-            continue;
-        }
-        let what = describe_trial(trial, total);
-        cx.observer.step(&battery.name, trial.index, total, &what);
-        let seed = trial_seed(cx.seed, position, trial.index);
-        let mut robot = cx.bench.robot(seed).await?;
-        cx.identify(&mut robot, &battery.name).await?;
-        let mut hands = cx.bench.hands(&robot);
-        let mut cancel = cx.cancel.clone();
-        let mut no_progress = |_| {};
-        let outcome = tokio::select! {
-            biased;
-            _ = cancelled(&mut cancel) => None,
-            r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
-        };
-        let samples = match outcome {
-            None => {
-                return Err(cx
-                    .interrupted(&mut robot, format!("{} {what}", battery.name))
-                    .await);
-            }
-            Some(Err(e)) => {
-                let _ = robot.robot.stop().await;
-                return Err(trial_failed(&battery.name, &what, e, cx.dir()));
-            }
-            Some(Ok(samples)) => samples,
-        };
-        let role = cx.station.robot.as_ref().expect("the bench had a robot");
-        cx.observer
-            .telemetry(&battery.name, trial.index, &role.layout, &samples);
-        let result = cx
-            .evaluator
-            .evaluate(trial, &role.layout, &samples, &role.robot.params);
-        let file = format!("{}/trial-{:04}.csv", battery.name, trial.index);
-        let dir = cx.dir();
-        cx.store
-            .write_atomic(&file, &telemetry_csv(&role.layout, &samples))
-            .map_err(store_error(&dir))?;
-        let result = result.map_err(|e| trial_failed(&battery.name, &what, e, dir.clone()))?;
-        let extra: serde_json::Map<String, Value> = result
-            .extra
-            .iter()
-            .map(|(k, v)| (k.clone(), json!(v)))
-            .collect();
-        cx.record(
-            "trial_done",
-            json!({"protocol": battery.name, "kind": battery.kind.name(), "trial": trial.index,
-                   "leg_hz": trial.condition.leg_hz, "command_deg": trial.condition.command_deg,
-                   "repeat": trial.condition.repeat, "result": result.value, "unit": result.unit,
-                   "hit_stop": result.hit_stop, "extra": extra, "seed": seed, "file": file,
-                   "samples": samples.len()}),
-        )?;
-        cx.observer
-            .trial_done(&battery.name, trial.index, result.value, &result.unit);
-        cx.bench.give_back(robot);
-        ran += 1;
-    }
-    cx.record(
-        "protocol_done",
-        json!({"protocol": battery.name, "kind": battery.kind.name(), "trials": total}),
-    )?;
-    cx.observer.protocol_finished(&battery.name, true);
-    Ok(ProtocolResult {
-        name: battery.name.clone(),
-        kind: battery.kind.name().into(),
-        summary: format!("{total} trials ({ran} run now)"),
-    })
-}
-
-fn describe_trial(trial: &crate::protocols::RobotTrial, total: usize) -> String {
-    let mut parts = vec![format!("trial {} of {total}", trial.index + 1)];
-    if let Some(f) = trial.condition.leg_hz {
-        parts.push(format!("{f} Hz"));
-    }
-    if let Some(c) = trial.condition.command_deg {
-        parts.push(format!("{c}°"));
-    }
-    parts.join(", ")
-}
-
-async fn run_slope(
-    cx: &mut Context<'_, '_>,
-    position: usize,
-    slope: &SlopeFriction,
-) -> Result<ProtocolResult, RunError> {
-    let plan = slope.trials();
-    let total = plan.len();
-    cx.observer
-        .protocol_started(&slope.name, "slope-friction", total);
-    for (index, &(leg_hz, repeat)) in plan.iter().enumerate() {
-        if cx.done.trials.contains(&(slope.name.clone(), index)) {
-            continue;
-        }
-        let what = format!("trial {} of {total}, {leg_hz} Hz", index + 1);
-        cx.observer.step(&slope.name, index, total, &what);
-        let seed = trial_seed(cx.seed, position, index);
-        let mut robot = cx.bench.robot(seed).await?;
-        cx.identify(&mut robot, &slope.name).await?;
-        let mut hands = cx.bench.hands(&robot);
-        let mut cancel = cx.cancel.clone();
-        let outcome = tokio::select! {
-            biased;
-            _ = cancelled(&mut cancel) => None,
-            r = slope_trial(&mut robot.robot, &mut hands, slope, leg_hz) => Some(r),
-        };
-        let bisection = match outcome {
-            None => {
-                return Err(cx
-                    .interrupted(&mut robot, format!("{} {what}", slope.name))
-                    .await);
-            }
-            Some(Err(e)) => {
-                let _ = robot.robot.stop().await;
-                return Err(trial_failed(&slope.name, &what, e, cx.dir()));
-            }
-            Some(Ok(b)) => b,
-        };
-        let steps: Vec<Value> = bisection
-            .steps
-            .iter()
-            .map(|(a, o)| json!([a, o.name()]))
-            .collect();
-        cx.record(
-            "trial_done",
-            json!({"protocol": slope.name, "kind": "slope-friction", "trial": index, "leg_hz": leg_hz,
-                   "repeat": repeat, "result": bisection.mu(), "unit": "", "hit_stop": null,
-                   "extra": {"angle_deg": bisection.angle()}, "steps": steps, "seed": seed}),
-        )?;
-        cx.bench.give_back(robot);
-    }
-    cx.record(
-        "protocol_done",
-        json!({"protocol": slope.name, "kind": "slope-friction", "trials": total}),
-    )?;
-    cx.observer.protocol_finished(&slope.name, true);
-    Ok(ProtocolResult {
-        name: slope.name.clone(),
-        kind: "slope-friction".into(),
-        summary: format!("{total} bisections"),
-    })
-}
-
-/// `results.csv`: one row per trial, from the journal, in campaign order.
-pub fn results_csv(campaign: &Campaign, events: &[Value]) -> Vec<u8> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    let _ = w.write_record([
-        "protocol",
-        "kind",
-        "trial",
-        "leg_hz",
-        "command_deg",
-        "repeat",
-        "result",
-        "unit",
-        "hit_stop",
-        "extra",
-        "seed",
-    ]);
-    let cell = |v: &Value| match v {
-        Value::Null => String::new(),
-        Value::String(s) => s.clone(),
-        other => other.to_string(),
-    };
-    for protocol in &campaign.protocols {
-        let mut rows: Vec<&Value> = events
-            .iter()
-            .filter(|e| e["event"] == "trial_done" && e["protocol"] == protocol.name.as_str())
-            .collect();
-        rows.sort_by_key(|e| e["trial"].as_u64());
-        rows.dedup_by_key(|e| e["trial"].as_u64());
-        for e in rows {
-            let extra = e["extra"]
-                .as_object()
-                .map(|m| {
-                    m.iter()
-                        .map(|(k, v)| format!("{k}={}", cell(v)))
-                        .collect::<Vec<_>>()
-                        .join("; ")
-                })
-                .unwrap_or_default();
-            let _ = w.write_record([
-                protocol.name.clone(),
-                cell(&e["kind"]),
-                cell(&e["trial"]),
-                cell(&e["leg_hz"]),
-                cell(&e["command_deg"]),
-                cell(&e["repeat"]),
-                cell(&e["result"]),
-                cell(&e["unit"]),
-                cell(&e["hit_stop"]),
-                extra,
-                cell(&e["seed"]),
-            ]);
-        }
-    }
-    w.into_inner().unwrap_or_default()
 }
 
 async fn run_protocol(
@@ -487,11 +276,59 @@ async fn run_protocol(
             summary: "done before the resume".into(),
         });
     }
+    cx.record(Event::ProtocolStarted(crate::record::ProtocolStarted {
+        protocol: protocol.name.clone(),
+        kind: protocol.spec.kind().into(),
+        steps: protocol.spec.steps(),
+    }))?;
     match &protocol.spec {
         ProtocolSpec::DynoSweep(sweep) => crate::sweep_run::run_sweep(cx, sweep).await,
-        ProtocolSpec::Slope(slope) => run_slope(cx, position, slope).await,
-        ProtocolSpec::Battery(battery) => run_battery(cx, position, battery).await,
+        ProtocolSpec::Slope(slope) => crate::robot_run::run_slope(cx, position, slope).await,
+        ProtocolSpec::Battery(battery) => {
+            crate::robot_run::run_battery(cx, position, battery).await
+        }
     }
+}
+
+/// The protocols of `campaign` as the start document plans them.
+fn planned(campaign: &Campaign) -> Vec<PlannedProtocol> {
+    campaign
+        .protocols
+        .iter()
+        .map(|p| PlannedProtocol {
+            protocol: p.name.clone(),
+            kind: p.spec.kind().into(),
+            steps: p.spec.steps(),
+        })
+        .collect()
+}
+
+/// Open `dir` to go on with it: locked, the journal verified, the campaign
+/// and station checked to be the run's own, its data files checked (and
+/// rebuilt from the journal where they can be).
+fn reopen(
+    dir: &Path,
+    campaign: &Campaign,
+    station: &Station,
+) -> Result<(RunStore, Journal, u64, Vec<String>), RunError> {
+    let (store, journal) = RunStore::open(dir)?;
+    let start = journal.require_start(dir)?.clone();
+    let refuse = |message: String| RunError::Resume {
+        dir: dir.to_path_buf(),
+        message,
+    };
+    inputs::verify(dir, &start.inputs).map_err(refuse)?;
+    for (role, text) in [("campaign", &campaign.text), ("station", &station.text)] {
+        let recorded = start.inputs.iter().find(|i| i.role == role);
+        if recorded.is_none_or(|i| i.sha256 != sha256_hex(text.as_bytes())) {
+            return Err(refuse(format!(
+                "the {role} given is not the run's own {role} copy; resume with the run's own files (rig run --resume loads them)"
+            )));
+        }
+    }
+    let mut notes = crate::record::files::check(dir, &journal, campaign).map_err(refuse)?;
+    notes.extend(inputs::sources_changed(&start.inputs));
+    Ok((store, journal, start.seed, notes))
 }
 
 /// Run `campaign` on `station` (or go on with `options.resume`), handing
@@ -504,41 +341,60 @@ pub async fn run_campaign(
     evaluator: &dyn Evaluator,
     cancel: watch::Receiver<bool>,
 ) -> Result<RunOutcome, RunError> {
-    let seed = options.seed.unwrap_or(campaign.seed);
-    let (mut store, done) = match &options.resume {
+    let (mut store, done, seed) = match &options.resume {
         None => {
-            let store = RunStore::create(&options.out_root, &campaign.name, SystemTime::now())
-                .map_err(|source| RunError::Store {
-                    dir: options.out_root.clone(),
-                    source,
-                })?;
-            (store, Done::default())
+            let seed = options.seed.unwrap_or(campaign.seed);
+            let snap = snapshot(campaign, station, options.claims.as_deref())
+                .map_err(RunError::Station)?;
+            let mut store =
+                RunStore::create(&options.out_root, &campaign.name, SystemTime::now())?;
+            let dir = store.dir().to_path_buf();
+            for (file, bytes) in &snap.files {
+                store
+                    .write_atomic(file, bytes)
+                    .map_err(store_error(&dir))?;
+            }
+            if station.virtual_time() {
+                store.arm_crash_from_env();
+            }
+            store
+                .record(Event::RunStarted(RunStarted {
+                    campaign: campaign.name.clone(),
+                    station: station.name.clone(),
+                    seed,
+                    virtual_time: station.virtual_time(),
+                    rig_version: RIG_VERSION.into(),
+                    git_commit: RIG_COMMIT.into(),
+                    inputs: snap.inputs,
+                    planned: planned(campaign),
+                }))
+                .map_err(store_error(&dir))?;
+            (store, Done::default(), seed)
         }
         Some(dir) => {
-            let events = read_journal(dir).map_err(store_error(dir))?;
-            let store = RunStore::open(dir).map_err(store_error(dir))?;
-            (store, done_from_journal(&events))
+            let (mut store, journal, seed, notes) = reopen(dir, campaign, station)?;
+            if station.virtual_time() {
+                store.arm_crash_from_env();
+            }
+            let done = done_from_journal(&journal);
+            store
+                .record(Event::RunResumed(RunResumed {
+                    trials_done_before: done.trials.len(),
+                    rig_version: RIG_VERSION.into(),
+                    git_commit: RIG_COMMIT.into(),
+                    notes,
+                }))
+                .map_err(store_error(dir))?;
+            (store, done, seed)
         }
     };
     let dir = store.dir().to_path_buf();
-    observer.run_dir(&dir);
-    if options.resume.is_none() {
+    if let Some(holder) = store.take_stale_lock() {
         store
-            .write_atomic("campaign.toml", campaign.text.as_bytes())
-            .map_err(store_error(&dir))?;
-        store
-            .write_atomic("station.toml", station.text.as_bytes())
+            .record(Event::StaleLockTakenOver(holder))
             .map_err(store_error(&dir))?;
     }
-    store
-        .record(
-            if options.resume.is_none() { "run_started" } else { "run_resumed" },
-            json!({"campaign": campaign.name, "campaign_file": campaign.source, "station": station.name,
-                   "station_file": station.source, "seed": seed, "rig_version": RIG_VERSION,
-                   "git_commit": RIG_COMMIT, "virtual_time": station.virtual_time(),
-                   "trials_done_before": done.trials.len()}),
-        )
-        .map_err(store_error(&dir))?;
+    observer.run_dir(&dir);
     let mut bench = Bench::new(station);
     let mut cx = Context {
         store: &mut store,
@@ -551,33 +407,40 @@ pub async fn run_campaign(
         done,
         identified: false,
     };
-    let started = tokio::time::Instant::now();
     let mut results = Vec::new();
     for (position, protocol) in campaign.protocols.iter().enumerate() {
         match run_protocol(&mut cx, position, protocol).await {
             Ok(r) => results.push(r),
             Err(e) => {
-                let _ = cx.record("run_failed", json!({"error": e.to_string()}));
+                // An interruption journals its own stop document.
+                if !matches!(e, RunError::Interrupted { .. }) {
+                    let _ = cx.record(Event::RunFailed(RunFailed {
+                        error: e.to_string(),
+                    }));
+                }
                 write_results(cx.store, campaign)?;
                 return Err(e);
             }
         }
     }
     write_results(cx.store, campaign)?;
-    // On the emulated station this clock is virtual: robot time.
-    let elapsed = started.elapsed().as_secs_f64();
-    cx.record(
-        "run_finished",
-        json!({"protocols": results.len(), "elapsed_s": elapsed}),
-    )?;
-    Ok(RunOutcome { dir, results })
+    cx.record(Event::RunFinished(RunFinished {
+        protocols: results.len(),
+    }))?;
+    let journal = Journal::read(&dir)?;
+    debug_assert_eq!(journal.standing(), Standing::Finished);
+    Ok(RunOutcome {
+        breaches: breaches(campaign, &journal),
+        dir,
+        results,
+    })
 }
 
-fn write_results(store: &RunStore, campaign: &Campaign) -> Result<(), RunError> {
+fn write_results(store: &mut RunStore, campaign: &Campaign) -> Result<(), RunError> {
     let dir = store.dir().to_path_buf();
-    let events = read_journal(&dir).map_err(store_error(&dir))?;
+    let journal = Journal::read(&dir)?;
     store
-        .write_atomic("results.csv", &results_csv(campaign, &events))
+        .write_data("results.csv", &results_csv(campaign, &journal))
         .map_err(store_error(&dir))?;
     Ok(())
 }

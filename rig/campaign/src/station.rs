@@ -19,6 +19,20 @@ use toml::Spanned;
 /// The station every command uses unless told otherwise.
 pub const DEFAULT_STATION: &str = "fixtures/stations/emulated.toml";
 
+/// The station a campaign runs on when neither it nor the command line
+/// names one: the shipped emulated station of the clone the campaign is in
+/// (`fixtures/stations/emulated.toml` in the nearest folder above the
+/// campaign file that has one), else the one under the current folder.
+pub fn default_station(campaign_file: &Path) -> PathBuf {
+    let start = std::path::absolute(campaign_file).unwrap_or_else(|_| campaign_file.to_path_buf());
+    start
+        .ancestors()
+        .skip(1)
+        .map(|dir| dir.join(DEFAULT_STATION))
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_STATION))
+}
+
 /// A validated station.
 #[derive(Debug, Clone)]
 pub struct Station {
@@ -69,10 +83,21 @@ pub struct RobotRole {
     pub robot: Robot,
     /// Its telemetry layout.
     pub layout: Layout,
+    /// Where the layout came from: a shipped layout's name, or its file.
+    pub layout_source: LayoutSource,
     /// Its radio address.
     pub address: u16,
     /// The radios' API mode.
     pub api_mode: ApiMode,
+}
+
+/// Where a telemetry layout came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LayoutSource {
+    /// A layout shipped with the rig, by name.
+    Builtin(String),
+    /// A descriptor file.
+    File(PathBuf),
 }
 
 /// Where the dynamometer is.
@@ -275,16 +300,22 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
         Path::new(raw.robot.as_ref().map_or(DEFAULT_ROBOT, |r| r.get_ref())),
     );
     let robot = load_robot(&robot_file, None)?;
-    let layout = match &raw.layout {
-        None => Layout::builtin("taylroach-v1").expect("shipped"),
+    let (layout, layout_source) = match &raw.layout {
+        None => (
+            Layout::builtin("taylroach-v1").expect("shipped"),
+            LayoutSource::Builtin("taylroach-v1".into()),
+        ),
         Some(l) => {
             let name = l.get_ref();
-            let resolved = if Layout::builtin(name).is_some() {
-                name.clone()
+            if Layout::builtin(name).is_some() {
+                (load_layout(name)?, LayoutSource::Builtin(name.clone()))
             } else {
-                relative_to(path, Path::new(name)).display().to_string()
-            };
-            load_layout(&resolved)?
+                let file = relative_to(path, Path::new(name));
+                (
+                    load_layout(&file.display().to_string())?,
+                    LayoutSource::File(file),
+                )
+            }
         }
     };
     let address = match &raw.address {
@@ -315,6 +346,7 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
         location,
         robot,
         layout,
+        layout_source,
         address,
         api_mode,
     })

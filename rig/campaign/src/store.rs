@@ -1,21 +1,62 @@
-//! The run store: `runs/<campaign>-<UTC time>-<id>/`, holding the campaign
-//! and station as they were, an append-only journal (one JSON line per
-//! event, on disk before the run moves on), and the data files, each of which
-//! appears complete or not at all (written aside, then renamed).
+//! The run store: `runs/<campaign>-<UTC time>-<id>/`, holding copies of
+//! every input (see `record::inputs`), an append-only journal of typed,
+//! checksummed and chained events (`record`), each on disk before the run
+//! moves on, and the data files, each of which appears complete or not at
+//! all (written aside, then renamed, then the folder synced) with its hash
+//! journaled. One process writes a run at a time (`record::lock`).
 
-use serde_json::{Value, json};
+use crate::record::chain::encode;
+use crate::record::lock::{LockError, RunLock};
+use crate::record::{
+    Event, FileWritten, JOURNAL, Journal, LockHolder, RecordError, TornLine, sha256_hex,
+};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-/// The journal's file name inside a run.
-pub const JOURNAL: &str = "journal.jsonl";
+/// The environment variable that makes a run die (abort, like SIGKILL:
+/// nothing is cleaned up and no stop is sent) right after it has journaled
+/// this many events, or, as `N:torn`, half-way through writing the next one.
+/// It is fault injection for crash-and-resume tests, honoured only on a
+/// virtual-time (all-emulated) station.
+pub const CRASH_AFTER_EVENTS: &str = "RIG_CRASH_AFTER_EVENTS";
 
-/// An open run directory.
+/// An open run directory, locked for this process.
 pub struct RunStore {
     dir: PathBuf,
     journal: File,
+    seq: u64,
+    prev: String,
+    lock: RunLock,
+    crash: Option<(u64, bool)>,
+    written_here: u64,
+}
+
+/// A run directory that cannot be written.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// What failed.
+        source: std::io::Error,
+    },
+    /// Another process writes the run.
+    #[error(transparent)]
+    Lock(#[from] LockError),
+    /// The journal is damaged.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+fn io_at(path: &Path) -> impl Fn(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Civil date and time (UTC) of `t`: (year, month, day, hour, minute, second).
@@ -54,54 +95,173 @@ pub fn utc_iso(t: SystemTime) -> String {
     format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
 }
 
-/// Write `bytes` to `target`: aside first, then renamed into place, so the
-/// file is whole or absent.
-pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    if let Some(parent) = target.parent() {
-        std::fs::create_dir_all(parent)?;
+/// Flush a folder's entries (a rename inside it) to disk.
+fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    // Folders cannot be opened for syncing on every platform; where they
+    // can (Linux, macOS) this makes the rename durable.
+    match File::open(dir) {
+        Ok(f) => f.sync_all().or(Ok(())),
+        Err(_) => Ok(()),
     }
+}
+
+fn aside_of(target: &Path) -> PathBuf {
     let mut aside = target.as_os_str().to_owned();
     aside.push(".partial");
-    let aside = PathBuf::from(aside);
-    {
-        let mut f = File::create(&aside)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
+    PathBuf::from(aside)
+}
+
+fn create_aside(aside: &Path) -> std::io::Result<File> {
+    // A stale aside (a crash mid-write) is replaced; create_new never
+    // follows a link planted in its place.
+    match std::fs::remove_file(aside) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+        _ => {}
     }
-    std::fs::rename(&aside, target)
+    OpenOptions::new().write(true).create_new(true).open(aside)
+}
+
+fn write_atomic_via(
+    target: &Path,
+    bytes: &[u8],
+    open_aside: impl FnOnce(&Path) -> std::io::Result<File>,
+) -> std::io::Result<()> {
+    let parent = target.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)?;
+    let aside = aside_of(target);
+    let written = open_aside(&aside).and_then(|mut f| {
+        f.write_all(bytes)?;
+        f.sync_all()
+    });
+    let renamed = written.and_then(|()| std::fs::rename(&aside, target));
+    if let Err(e) = renamed {
+        // A full disk or a failed rename leaves nothing half-written behind.
+        let _ = std::fs::remove_file(&aside);
+        return Err(e);
+    }
+    sync_dir(parent)
+}
+
+/// Write `bytes` to `target`: aside first, then renamed into place and the
+/// folder synced, so the file is whole or absent, and no `.partial` is left
+/// when anything fails.
+pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_atomic_via(target, bytes, create_aside)
+}
+
+/// Remove `.partial` files a killed process left in `dir` (and below).
+fn sweep_partials(dir: &Path) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let kind = entry.file_type()?;
+        let path = entry.path();
+        if kind.is_dir() {
+            sweep_partials(&path)?;
+        } else if path.extension().is_some_and(|e| e == "partial") {
+            std::fs::remove_file(&path)?;
+        }
+    }
+    Ok(())
+}
+
+fn open_journal(path: &Path) -> Result<File, StoreError> {
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io_at(path))
+}
+
+/// The crash point asked for in the environment, if any.
+fn crash_point() -> Option<(u64, bool)> {
+    let text = std::env::var(CRASH_AFTER_EVENTS).ok()?;
+    let (n, torn) = match text.split_once(':') {
+        Some((n, "torn")) => (n, true),
+        _ => (text.as_str(), false),
+    };
+    n.trim().parse().ok().map(|n| (n, torn))
 }
 
 impl RunStore {
-    /// A new run directory under `root` for `campaign`, created now.
-    pub fn create(root: &Path, campaign: &str, now: SystemTime) -> std::io::Result<RunStore> {
-        std::fs::create_dir_all(root)?;
+    /// A new run directory under `root` for `campaign`, created now and
+    /// locked.
+    pub fn create(root: &Path, campaign: &str, now: SystemTime) -> Result<RunStore, StoreError> {
+        std::fs::create_dir_all(root).map_err(io_at(root))?;
         let nanos = now
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos());
         let id = (nanos ^ std::process::id().rotate_left(16)) & 0xFFFF;
         let dir = root.join(format!("{campaign}-{}-{id:04x}", utc_stamp(now)));
-        std::fs::create_dir(&dir)?;
-        let journal = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(dir.join(JOURNAL))?;
-        Ok(RunStore { dir, journal })
+        std::fs::create_dir(&dir).map_err(io_at(&dir))?;
+        let lock = RunLock::acquire(&dir)?;
+        let path = dir.join(JOURNAL);
+        let journal = open_journal(&path)?;
+        sync_dir(root).map_err(io_at(root))?;
+        Ok(RunStore {
+            dir,
+            journal,
+            seq: 0,
+            prev: String::new(),
+            lock,
+            crash: None,
+            written_here: 0,
+        })
     }
 
-    /// An existing run directory, to go on with.
-    pub fn open(dir: &Path) -> std::io::Result<RunStore> {
+    /// An existing run directory, to go on with: locked, its journal
+    /// verified (a torn last line set aside and journaled), and `.partial`
+    /// files a crash left behind removed. Returns the journal as it stands.
+    pub fn open(dir: &Path) -> Result<(RunStore, Journal), StoreError> {
         let path = dir.join(JOURNAL);
         if !path.is_file() {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                "not a run directory (no journal.jsonl)",
-            ));
+            return Err(RecordError::NotARun(dir.to_path_buf()).into());
         }
-        let journal = OpenOptions::new().append(true).open(path)?;
-        Ok(RunStore {
+        let lock = RunLock::acquire(dir)?;
+        let mut journal = Journal::read(dir)?;
+        journal.require_start(dir)?;
+        sweep_partials(dir).map_err(io_at(dir))?;
+        let torn = journal.torn.take();
+        if let Some(t) = &torn {
+            let aside = format!("journal.torn-line-{}.txt", t.line);
+            write_atomic(&dir.join(&aside), &t.bytes).map_err(io_at(dir))?;
+            let f = OpenOptions::new()
+                .write(true)
+                .open(&path)
+                .map_err(io_at(&path))?;
+            f.set_len(t.good_len).map_err(io_at(&path))?;
+            f.sync_all().map_err(io_at(&path))?;
+        }
+        let last = journal.entries.last();
+        let mut store = RunStore {
             dir: dir.to_path_buf(),
-            journal,
-        })
+            journal: open_journal(&path)?,
+            seq: last.map_or(0, |e| e.seq),
+            prev: last.map_or(String::new(), |e| e.sum.clone()),
+            lock,
+            crash: None,
+            written_here: 0,
+        };
+        if let Some(t) = torn {
+            let event = Event::TornLineSetAside(TornLine {
+                line: t.line,
+                bytes: t.bytes.len(),
+                file: format!("journal.torn-line-{}.txt", t.line),
+            });
+            store.record(event.clone()).map_err(io_at(&path))?;
+        }
+        let journal = Journal::read(dir)?;
+        Ok((store, journal))
+    }
+
+    /// Die at the point `RIG_CRASH_AFTER_EVENTS` names (crash tests on a
+    /// virtual-time station only).
+    pub fn arm_crash_from_env(&mut self) {
+        self.crash = crash_point();
+    }
+
+    /// The holder of a stale lock this store took over, once.
+    pub fn take_stale_lock(&mut self) -> Option<LockHolder> {
+        self.lock.taken_over.take()
     }
 
     /// The run's directory.
@@ -110,14 +270,51 @@ impl RunStore {
     }
 
     /// Append one event to the journal and wait until it is on disk.
-    pub fn record(&mut self, event: &str, mut fields: Value) -> std::io::Result<()> {
-        let mut line = json!({ "utc": utc_iso(SystemTime::now()), "event": event });
-        if let (Some(line), Some(extra)) = (line.as_object_mut(), fields.as_object_mut()) {
-            line.append(extra);
+    pub fn record(&mut self, event: Event) -> std::io::Result<()> {
+        let (line, sum) = encode(
+            self.seq + 1,
+            &utc_iso(SystemTime::now()),
+            &self.prev,
+            &event,
+        );
+        if let Some((after, torn)) = self.crash
+            && self.written_here == after
+            && torn
+        {
+            self.journal.write_all(&line.as_bytes()[..line.len() / 2])?;
+            self.journal.sync_data()?;
+            std::process::abort();
         }
-        writeln!(self.journal, "{line}")?;
-        self.journal.flush()?;
-        self.journal.sync_data()
+        if let Err(e) = self
+            .journal
+            .write_all(line.as_bytes())
+            .and_then(|()| self.journal.sync_data())
+        {
+            // Whatever part of the line reached the disk is a torn line;
+            // the next open sets it aside.
+            return Err(e);
+        }
+        self.seq += 1;
+        self.prev = sum;
+        self.written_here += 1;
+        if let Some((after, false)) = self.crash
+            && self.written_here == after
+        {
+            std::process::abort();
+        }
+        Ok(())
+    }
+
+    /// Write `bytes` to `relative` inside the run, whole or not at all, and
+    /// journal its hash.
+    pub fn write_data(&mut self, relative: &str, bytes: &[u8]) -> std::io::Result<PathBuf> {
+        let target = self.write_atomic(relative, bytes)?;
+        self.record(Event::FileWritten(FileWritten {
+            path: relative.to_string(),
+            sha256: sha256_hex(bytes),
+            bytes: bytes.len() as u64,
+        }))?;
+        Ok(target)
     }
 
     /// Write `bytes` to `relative` inside the run, whole or not at all.
@@ -131,7 +328,12 @@ impl RunStore {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::RunFailed;
     use std::time::Duration;
+
+    fn failed(text: &str) -> Event {
+        Event::RunFailed(RunFailed { error: text.into() })
+    }
 
     #[test]
     fn utc_formatting_is_civil_time() {
@@ -143,23 +345,59 @@ mod tests {
         assert_eq!(&utc_iso(leap)[..10], "2000-02-29");
     }
 
+    fn scratch(name: &str) -> PathBuf {
+        let root = std::env::temp_dir().join(format!("rig-store-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        root
+    }
+
     #[test]
-    fn journal_lines_and_atomic_files() {
-        let root = std::env::temp_dir().join(format!("rig-store-{}", std::process::id()));
+    fn journal_lines_chain_and_data_files_are_hashed() {
+        let root = scratch("chain");
         let mut store = RunStore::create(&root, "test", SystemTime::now()).unwrap();
-        store.record("start", json!({"seed": 3})).unwrap();
-        store.record("done", json!({})).unwrap();
-        let text = std::fs::read_to_string(store.dir().join(JOURNAL)).unwrap();
-        let lines: Vec<Value> = text
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
-        assert_eq!(lines[0]["event"], "start");
-        assert_eq!(lines[0]["seed"], 3);
-        assert_eq!(lines[1]["event"], "done");
-        let path = store.write_atomic("a/b.csv", b"x,y\n").unwrap();
+        store.record(failed("one")).unwrap();
+        let path = store.write_data("a/b.csv", b"x,y\n").unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"x,y\n");
         assert!(!store.dir().join("a/b.csv.partial").exists());
+        let journal = Journal::read(store.dir()).unwrap();
+        assert_eq!(journal.entries.len(), 2);
+        assert_eq!(journal.entries[1].prev, journal.entries[0].sum);
+        let files = journal.files();
+        assert_eq!(files[0].1.path, "a/b.csv");
+        assert_eq!(files[0].1.sha256, sha256_hex(b"x,y\n"));
+        std::fs::remove_dir_all(root).ok();
+    }
+
+    #[test]
+    fn disk_full_leaves_no_partial_file() {
+        let root = scratch("full");
+        std::fs::create_dir_all(&root).unwrap();
+        let target = root.join("results.csv");
+        // The aside is created where it belongs, but its bytes go to
+        // /dev/full, which fails every write with ENOSPC as a full disk does.
+        let e = write_atomic_via(&target, b"a,b\n1,2\n", |aside| {
+            File::create(aside)?;
+            OpenOptions::new().write(true).open("/dev/full")
+        })
+        .unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::StorageFull, "{e}");
+        assert!(!aside_of(&target).exists(), "the .partial file survived");
+        assert!(!target.exists());
+        std::fs::remove_dir_all(root).ok();
+    }
+
+    #[test]
+    fn a_stale_partial_is_replaced_not_followed() {
+        let root = scratch("stale-partial");
+        std::fs::create_dir_all(&root).unwrap();
+        let target = root.join("x.csv");
+        let decoy = root.join("decoy");
+        std::fs::write(&decoy, b"keep").unwrap();
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(&decoy, aside_of(&target)).unwrap();
+        write_atomic(&target, b"new").unwrap();
+        assert_eq!(std::fs::read(&decoy).unwrap(), b"keep");
+        assert_eq!(std::fs::read(&target).unwrap(), b"new");
         std::fs::remove_dir_all(root).ok();
     }
 }

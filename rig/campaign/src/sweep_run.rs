@@ -4,13 +4,14 @@
 //! interruption. Split from `runner`, which calls [`run_sweep`].
 
 use crate::protocols::dyno_sweep::{self, DynoSweep, SweepReading};
+use crate::record::{DynoPoint, DynoReading, Event, Interrupted, ProtocolDone, ProtocolFailed};
 use crate::runner::{Context, ProtocolResult, RunError, cancelled, store_error};
 use crate::station::{DynoLocation, Station};
 use crate::store::RunStore;
+use rig_wire::magtrol::Direction;
 use rig_devices::transport::{BoxedStream, open_serial};
 use rig_devices::{Dsp6001, Dynamometer, DynoLink};
 use rig_emulator::{DynoTwin, DynoTwinConfig, serve_dyno};
-use serde_json::json;
 use std::sync::{Arc, Mutex};
 
 /// Connect the station's dynamometer.
@@ -41,20 +42,21 @@ async fn connect_dyno(station: &Station, seed: u64) -> Result<Dsp6001<BoxedStrea
     Ok(Dsp6001::new(stream, DynoLink::default()))
 }
 
-/// The readings of a sweep as CSV, units in the header.
+/// The readings of a sweep as CSV: one row per reading, snake_case headers
+/// that carry their units, numbers at full precision.
 pub fn readings_csv(sweep: &DynoSweep, readings: &[SweepReading]) -> Vec<u8> {
     let unit = sweep.unit.name();
     let mut w = csv::Writer::from_writer(Vec::new());
-    let setpoint = format!("setpoint (rpm or {unit})");
-    let torque_unit = format!("torque_{unit}");
+    let torque_unit = format!("torque_{}", crate::results::unit_suffix(unit));
     let _ = w.write_record([
         "point",
         "mode",
-        setpoint.as_str(),
+        "setpoint",
+        "setpoint_unit",
         "reading",
         "time_s",
         "speed_rpm",
-        "torque_N_m",
+        "torque_n_m",
         torque_unit.as_str(),
         "direction",
         "ramp_rate_rpm_s",
@@ -64,16 +66,50 @@ pub fn readings_csv(sweep: &DynoSweep, readings: &[SweepReading]) -> Vec<u8> {
             r.point.to_string(),
             r.mode.name().to_string(),
             r.setpoint.to_string(),
+            match r.mode {
+                dyno_sweep::Mode::Speed => "rpm".to_string(),
+                dyno_sweep::Mode::Torque => unit.to_string(),
+            },
             r.reading.to_string(),
-            format!("{:.3}", r.time_s),
+            r.time_s.to_string(),
             r.speed_rpm.to_string(),
-            format!("{:.6e}", r.torque),
-            format!("{:.6}", r.torque / sweep.unit.newton_metres()),
+            r.torque.to_string(),
+            (r.torque / sweep.unit.newton_metres()).to_string(),
             format!("{:?}", r.direction),
             sweep.ramp_rate_rpm_s.to_string(),
         ]);
     }
     w.into_inner().unwrap_or_default()
+}
+
+/// The readings a journal's dyno points hold, as the sweep took them.
+pub fn readings_of(points: &[&DynoPoint]) -> Option<Vec<SweepReading>> {
+    let mut out = Vec::new();
+    for p in points {
+        let mode = match p.mode.as_str() {
+            "speed" => dyno_sweep::Mode::Speed,
+            "torque" => dyno_sweep::Mode::Torque,
+            _ => return None,
+        };
+        for r in &p.readings {
+            out.push(SweepReading {
+                point: p.point,
+                mode,
+                setpoint: p.setpoint,
+                reading: u32::try_from(r.reading).ok()?,
+                time_s: r.time_s,
+                speed_rpm: r.speed_rpm,
+                torque: r.torque_n_m,
+                direction: match r.direction.as_str() {
+                    "Clockwise" => Direction::Clockwise,
+                    "CounterClockwise" => Direction::CounterClockwise,
+                    "Alarm" => Direction::Alarm,
+                    _ => return None,
+                },
+            });
+        }
+    }
+    Some(out)
 }
 
 /// Put readings in the journal, one event per point.
@@ -89,24 +125,22 @@ fn journal_readings(
             .iter()
             .position(|r| r.point != point)
             .map_or(readings.len(), |n| start + n);
-        let rows: Vec<_> = readings[start..end]
-            .iter()
-            .map(|r| {
-                json!([
-                    r.reading,
-                    r.time_s,
-                    r.speed_rpm,
-                    r.torque,
-                    format!("{:?}", r.direction)
-                ])
-            })
-            .collect();
-        store.record(
-            "dyno_point",
-            json!({"protocol": protocol, "point": point, "mode": readings[start].mode.name(),
-                   "setpoint": readings[start].setpoint, "readings": rows,
-                   "columns": ["reading", "time_s", "speed_rpm", "torque_N_m", "direction"]}),
-        )?;
+        store.record(Event::DynoPoint(DynoPoint {
+            protocol: protocol.into(),
+            point,
+            mode: readings[start].mode.name().into(),
+            setpoint: readings[start].setpoint,
+            readings: readings[start..end]
+                .iter()
+                .map(|r| DynoReading {
+                    reading: r.reading as usize,
+                    time_s: r.time_s,
+                    speed_rpm: r.speed_rpm,
+                    torque_n_m: r.torque,
+                    direction: format!("{:?}", r.direction),
+                })
+                .collect(),
+        }))?;
         start = end;
     }
     Ok(())
@@ -159,10 +193,8 @@ pub(crate) async fn run_sweep(
     }
     let taken = readings.lock().expect("readings").clone();
     journal_readings(cx.store, &sweep.name, &taken[written..]).map_err(store_error(&dir))?;
-    let path = cx
-        .store
-        .write_atomic(&readings_file(&sweep.name), &readings_csv(sweep, &taken))
-        .map_err(store_error(&dir))?;
+    let file = readings_file(&sweep.name);
+    cx.write_data(&file, &readings_csv(sweep, &taken))?;
     let Some(result) = result else {
         let released = dyno.release().await.is_ok();
         let safety = if released {
@@ -170,10 +202,12 @@ pub(crate) async fn run_sweep(
         } else {
             "brake release FAILED: release it by hand"
         };
-        cx.record(
-            "interrupted",
-            json!({"during": sweep.name, "brake_released": released}),
-        )?;
+        cx.record(Event::Interrupted(Interrupted {
+            during: sweep.name.clone(),
+            robot_stopped: None,
+            motors_off: None,
+            brake_released: Some(released),
+        }))?;
         return Err(RunError::Interrupted {
             during: format!("{} (dyno sweep)", sweep.name),
             safety: safety.into(),
@@ -182,12 +216,14 @@ pub(crate) async fn run_sweep(
     };
     match result {
         Ok(identity) => {
-            cx.record(
-                "protocol_done",
-                json!({"protocol": sweep.name, "kind": "dyno-sweep", "device": identity,
-                       "readings": taken.len(), "file": path.strip_prefix(&dir).unwrap_or(&path),
-                       "ramp_rate_rpm_s": sweep.ramp_rate_rpm_s, "torque_unit": sweep.unit.name()}),
-            )?;
+            cx.record(Event::ProtocolDone(ProtocolDone {
+                protocol: sweep.name.clone(),
+                kind: "dyno-sweep".into(),
+                steps: points,
+                device: Some(identity),
+                file: Some(file),
+                readings: Some(taken.len()),
+            }))?;
             cx.observer.protocol_finished(&sweep.name, true);
             Ok(ProtocolResult {
                 name: sweep.name.clone(),
@@ -196,10 +232,11 @@ pub(crate) async fn run_sweep(
             })
         }
         Err(e) => {
-            cx.record(
-                "protocol_failed",
-                json!({"protocol": sweep.name, "kind": "dyno-sweep", "error": e.to_string(), "readings": taken.len()}),
-            )?;
+            cx.record(Event::ProtocolFailed(ProtocolFailed {
+                protocol: sweep.name.clone(),
+                kind: "dyno-sweep".into(),
+                error: e.to_string(),
+            }))?;
             cx.observer.protocol_finished(&sweep.name, false);
             Err(RunError::Protocol {
                 protocol: sweep.name.clone(),

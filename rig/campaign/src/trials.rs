@@ -113,6 +113,18 @@ impl<'a> Bench<'a> {
         }
     }
 
+    /// Ask the robot who it is, on a connection no trial uses: its own twin
+    /// on the emulated station (so the exchange shifts no trial's
+    /// randomness), the radio on the lab's. Returns its address and answer.
+    pub async fn identify(&mut self) -> Result<Result<(u16, String), RobotError>, RunError> {
+        let role = self.role()?;
+        // The seed only flavours the twin's noise, which who-am-I never sees.
+        let mut robot = self.robot(0).await?;
+        let answer = robot.robot.who_am_i().await;
+        self.give_back(robot);
+        Ok(answer.map(|id| (role.address, id)))
+    }
+
     /// Hand a serial robot back for the next trial.
     pub fn give_back(&mut self, robot: TrialRobot) {
         if robot.twin.is_none() {
@@ -287,19 +299,14 @@ pub async fn slope_trial<R: Robot + Send>(
     Ok(bisection)
 }
 
-/// Raw telemetry as CSV, with each field's unit in the header.
+/// Raw telemetry as CSV: a column per layout field, named in snake_case
+/// with its unit (`yaw_rate_deg_s`), numbers at full precision.
 pub fn telemetry_csv(layout: &Layout, samples: &[Sample]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let header: Vec<String> = layout
         .fields
         .iter()
-        .map(|f| {
-            if f.unit.is_empty() {
-                f.name.clone()
-            } else {
-                format!("{} ({})", f.name, f.unit)
-            }
-        })
+        .map(|f| crate::results::column_name(&f.name, &f.unit))
         .collect();
     let _ = w.write_record(&header);
     for s in samples {

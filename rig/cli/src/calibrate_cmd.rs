@@ -12,8 +12,7 @@ use rig_analysis::calibrate::{
     with_unknowns,
 };
 use rig_analysis::stats::describe;
-use rig_campaign::runner::read_journal;
-use rig_campaign::station::DEFAULT_STATION;
+use rig_campaign::record::Journal;
 use rig_campaign::{load_campaign, load_station};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -71,23 +70,18 @@ pub struct CalibrateArgs {
 
 /// A run's free-fall and open-loop means, each with its standard error.
 fn targets_of_run(dir: &Path) -> Result<Vec<Target>> {
-    let events = read_journal(dir).with_context(|| {
-        format!(
-            "{}: not a run directory (no readable journal.jsonl)",
-            dir.display()
-        )
-    })?;
+    let journal = Journal::read(dir)?;
     let mut groups: Vec<(TargetMeasure, Vec<f64>)> = Vec::new();
-    for e in events.iter().filter(|e| e["event"] == "trial_done") {
-        let measure = match e["kind"].as_str() {
-            Some("free-fall") => TargetMeasure::FreeFallMean,
-            Some("open-loop-battery") => match e["leg_hz"].as_f64() {
+    for e in journal.trials() {
+        let measure = match e.kind.as_str() {
+            "free-fall" => TargetMeasure::FreeFallMean,
+            "open-loop-battery" => match e.leg_hz {
                 Some(hz) => TargetMeasure::OpenLoopMean(hz),
                 None => continue,
             },
             _ => continue,
         };
-        let Some(value) = e["result"].as_f64() else {
+        let Some(value) = e.result else {
             continue;
         };
         match groups.iter_mut().find(|g| g.0 == measure) {
@@ -111,25 +105,11 @@ fn targets_of_run(dir: &Path) -> Result<Vec<Target>> {
         .collect())
 }
 
-/// The station file a run was made on, as its journal names it.
+/// The station a run was made on: the run's own copy.
 fn station_of_run(dir: &Path) -> Result<PathBuf> {
-    let events = read_journal(dir).with_context(|| {
-        format!(
-            "{}: not a run directory (no readable journal.jsonl)",
-            dir.display()
-        )
-    })?;
-    events
-        .iter()
-        .find(|e| e["event"] == "run_started")
-        .and_then(|e| e["station_file"].as_str())
-        .map(PathBuf::from)
-        .with_context(|| {
-            format!(
-                "{}: the journal names no station file; give --station",
-                dir.display()
-            )
-        })
+    let journal = Journal::read(dir)?;
+    journal.require_start(dir)?;
+    Ok(dir.join(rig_campaign::record::inputs::STATION))
 }
 
 /// The calibration claims of a claims file.
@@ -258,7 +238,7 @@ pub fn run(args: CalibrateArgs) -> Result<ExitCode> {
     let station_path = match (&args.station, args.runs.first()) {
         (Some(p), _) => p.clone(),
         (None, Some(run)) => station_of_run(run)?,
-        (None, None) => PathBuf::from(DEFAULT_STATION),
+        (None, None) => rig_campaign::station::default_station(&campaign_path),
     };
     sources.push(format!(
         "twin: campaign {}, station {}, {} trials per target, seed {}",

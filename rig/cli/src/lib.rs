@@ -3,10 +3,26 @@
 //! messages and the exit codes of DESIGN.md (0 all passed, 1 a campaign ran
 //! but something fell outside its limits, 2 usage or runtime error).
 
+// The command line's own printing macros, ahead of every module: like the
+// standard ones, but a closed pipe (`rig run ... | head`) or a closed
+// terminal ends the output quietly instead of panicking, and the command
+// goes on to its end (a run's data is never cut short by its printing).
+macro_rules! println {
+    () => { $crate::out::stdout(format_args!("\n")) };
+    ($($arg:tt)*) => { $crate::out::stdout(format_args!("{}\n", format_args!($($arg)*))) };
+}
+macro_rules! print {
+    ($($arg:tt)*) => { $crate::out::stdout(format_args!($($arg)*)) };
+}
+macro_rules! eprintln {
+    ($($arg:tt)*) => { $crate::out::stderr(format_args!("{}\n", format_args!($($arg)*))) };
+}
+
 mod calibrate_cmd;
 mod daemon_cmd;
 mod emulate_cmd;
 mod model_cmd;
+mod out;
 mod run_cmd;
 mod signals;
 mod table;

@@ -11,10 +11,10 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rig_analysis::results::{load_results, summarize};
 use rig_analysis::trials::PaperTrials;
-use rig_campaign::plan::ProtocolSpec;
-use rig_campaign::runner::{Observer, RunError, RunOptions, read_journal};
-use rig_campaign::station::DEFAULT_STATION;
-use rig_campaign::{Campaign, Station, load_campaign, load_station, run_campaign};
+use rig_campaign::record::{Journal, Standing};
+use rig_campaign::runner::{Observer, RunError, RunOptions};
+use rig_campaign::station::default_station;
+use rig_campaign::{Campaign, Station, load_campaign, load_run, load_station, run_campaign};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -142,45 +142,20 @@ impl Observer for Bars {
     }
 }
 
-/// The campaign, station and seed of a run directory, checked against the
-/// copies it keeps.
-fn resumed(dir: &Path) -> Result<(Campaign, Station, u64)> {
-    let events =
-        read_journal(dir).with_context(|| format!("{}: not a run directory", dir.display()))?;
-    let start = events
-        .iter()
-        .find(|e| e["event"] == "run_started")
-        .with_context(|| format!("{}: the journal has no run_started event", dir.display()))?;
-    let path = |key: &str| PathBuf::from(start[key].as_str().unwrap_or_default());
-    let campaign = load_campaign(&path("campaign_file")).context("loading the run's campaign")?;
-    let station = load_station(&path("station_file")).context("loading the run's station")?;
-    for (name, now) in [
-        ("campaign.toml", &campaign.text),
-        ("station.toml", &station.text),
-    ] {
-        let then = std::fs::read_to_string(dir.join(name)).unwrap_or_default();
-        if &then != now {
-            bail!(
-                "{}: {name} has changed since the run started; resume only what was planned (or start a new run)",
-                dir.display()
-            );
-        }
-    }
-    let seed = start["seed"].as_u64().unwrap_or(campaign.seed);
-    Ok((campaign, station, seed))
-}
-
 /// Run a campaign.
 pub fn run(args: RunArgs) -> Result<ExitCode> {
     let (campaign, station, seed) = match (&args.file, &args.resume) {
-        (_, Some(dir)) => resumed(dir)?,
+        (_, Some(dir)) => {
+            let run = load_run(dir)?;
+            (run.campaign, run.station, run.seed)
+        }
         (Some(file), None) => {
             let campaign = load_campaign(file).context("loading the campaign")?;
             let station_path = args
                 .station
                 .clone()
                 .or_else(|| campaign.station.clone())
-                .unwrap_or_else(|| PathBuf::from(DEFAULT_STATION));
+                .unwrap_or_else(|| default_station(&campaign.source));
             let station = load_station(&station_path).context("loading the station")?;
             let seed = args.seed.unwrap_or(campaign.seed);
             (campaign, station, seed)
@@ -197,6 +172,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         out_root: args.out.clone(),
         seed: Some(seed),
         resume: args.resume.clone(),
+        claims: Some(rig_report::paper::PAPER.to_string()),
     };
     let virtual_time = station.virtual_time();
     let mut bars = Bars {
@@ -210,14 +186,28 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         station.name,
         if virtual_time { ", virtual time" } else { "" }
     );
-    let outcome = run_stoppable(&campaign, &station, &options, &mut bars)?;
-    let outcome = match outcome {
+    let outcome = match run_stoppable(&campaign, &station, &options, &mut bars)? {
         Ok(o) => o,
-        Err(e @ (RunError::Protocol { .. } | RunError::Interrupted { .. })) => {
-            eprintln!("rig run: {e}");
-            return Ok(ExitCode::from(2));
+        Err(e) => {
+            // A run that stopped part-way still gets its report (saying so
+            // in its first lines) and a summary of what it has.
+            if let Some(dir) = e.run_dir() {
+                if let Ok(artifacts) = rig_report::finish_run(dir) {
+                    let _ = print_summary(dir);
+                    for a in &artifacts {
+                        println!("{}: {}", a.path.display(), a.summary);
+                    }
+                }
+                print_standing(dir);
+            }
+            return match e {
+                RunError::Protocol { .. } | RunError::Interrupted { .. } => {
+                    eprintln!("rig run: {e}");
+                    Ok(ExitCode::from(2))
+                }
+                e => Err(e).context("running the campaign"),
+            };
         }
-        Err(e) => return Err(e).context("running the campaign"),
     };
     let artifacts = rig_report::finish_run(&outcome.dir).context("writing the results")?;
     let mut t = Table::new(&["protocol", "kind", "ran"]);
@@ -225,19 +215,37 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         t.row(vec![r.name.clone(), r.kind.clone(), r.summary.clone()]);
     }
     println!("{}", t.render());
-    let breached = print_summary(&campaign, &outcome.dir)?;
+    print_summary(&outcome.dir)?;
     for a in &artifacts {
         println!("{}: {}", a.path.display(), a.summary);
     }
     println!("run directory: {}", outcome.dir.display());
-    Ok(if breached.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        for b in &breached {
-            eprintln!("rig run: outside its limit: {b}");
+    for b in &outcome.breaches {
+        eprintln!("rig run: outside its limit: {b}");
+    }
+    Ok(ExitCode::from(outcome.exit_code()))
+}
+
+/// Say, on standard error, how an unfinished run stands and what it lacks.
+fn print_standing(dir: &Path) {
+    let Ok(journal) = Journal::read(dir) else {
+        return;
+    };
+    let how = match journal.standing() {
+        Standing::Finished => return,
+        Standing::Failed(_) => "FAILED",
+        Standing::Interrupted(_) => "INTERRUPTED",
+        Standing::Incomplete => "INCOMPLETE",
+    };
+    let missing = journal.missing();
+    eprintln!(
+        "rig run: the run is {how}; missing: {}",
+        if missing.is_empty() {
+            "nothing planned (only its end)".to_string()
+        } else {
+            missing.join("; ")
         }
-        ExitCode::from(1)
-    })
+    );
 }
 
 /// Run `campaign` on `station` on a runtime of its own (paused on a
@@ -285,6 +293,7 @@ fn run_seeds(
             out_root: sweep.clone(),
             seed: Some(seed),
             resume: None,
+            claims: Some(rig_report::paper::PAPER.to_string()),
         };
         let mut quiet = Bars {
             bar: None,
@@ -312,8 +321,8 @@ fn run_seeds(
     Ok(ExitCode::SUCCESS)
 }
 
-/// The per-condition table; returns the limits that were exceeded.
-fn print_summary(campaign: &Campaign, dir: &Path) -> Result<Vec<String>> {
+/// The per-condition table of the run in `dir`.
+fn print_summary(dir: &Path) -> Result<()> {
     let rows = load_results(&dir.join("results.csv")).map_err(anyhow::Error::msg)?;
     let summary = summarize(&rows);
     let mut t = Table::new(&[
@@ -326,7 +335,6 @@ fn print_summary(campaign: &Campaign, dir: &Path) -> Result<Vec<String>> {
         "stop hits",
         "unit",
     ]);
-    let mut breached = Vec::new();
     for s in &summary {
         let mut condition = Vec::new();
         if let Some(f) = s.leg_hz {
@@ -358,29 +366,11 @@ fn print_summary(campaign: &Campaign, dir: &Path) -> Result<Vec<String>> {
                 s.unit.clone()
             },
         ]);
-        let limit = campaign
-            .protocols
-            .iter()
-            .find(|p| p.name == s.protocol)
-            .and_then(|p| match &p.spec {
-                ProtocolSpec::Battery(b) => b.max_rms_error_deg,
-                _ => None,
-            });
-        if let Some(limit) = limit
-            && s.rms > limit
-        {
-            breached.push(format!(
-                "{} at {}: RMS heading error {:.2}° over the limit of {limit}°",
-                s.protocol,
-                condition.join(", "),
-                s.rms
-            ));
-        }
     }
     if !summary.is_empty() {
         print!("{}", t.render());
     }
-    Ok(breached)
+    Ok(())
 }
 
 /// Validate a campaign or station file without running it.

@@ -151,7 +151,9 @@ async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection
             Err(r) => return r,
         },
         (None, Some(own)) => own.clone(),
-        (None, None) => app.base.join(rig_campaign::station::DEFAULT_STATION),
+        (None, None) => Some(rig_campaign::station::default_station(&campaign_file))
+            .filter(|p| p.is_absolute() && p.is_file())
+            .unwrap_or_else(|| app.base.join(rig_campaign::station::DEFAULT_STATION)),
     };
     let station = match load_station(&station_file) {
         Ok(s) => s,
@@ -174,6 +176,8 @@ async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection
         run_dir: None,
         progress: None,
         message: None,
+        exit_code: None,
+        campaign_sha256: Some(rig_campaign::record::sha256_hex(campaign.text.as_bytes())),
     };
     let job = jobs::submit(&app.shared, job);
     (StatusCode::CREATED, Json(job)).into_response()

@@ -6,7 +6,7 @@
 use rig_campaign::runner::{Observer, RunError, RunOptions};
 use rig_campaign::station::{DynoLocation, RobotLocation, Station};
 use rig_campaign::store::{utc_iso, write_atomic};
-use rig_campaign::{load_campaign, load_station, run_campaign};
+use rig_campaign::{load_campaign, load_run, load_station, run_campaign};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -73,6 +73,14 @@ pub struct Job {
     pub progress: Option<Progress>,
     /// How it ended, or why it failed.
     pub message: Option<String>,
+    /// For a finished job, `rig run`'s exit status: 0 when every limit
+    /// held, 1 when its data fell outside one.
+    #[serde(default)]
+    pub exit_code: Option<u8>,
+    /// SHA-256 of the campaign as submitted: a campaign file edited while
+    /// its job waited is refused, not run as edited.
+    #[serde(default)]
+    pub campaign_sha256: Option<String>,
 }
 
 /// The devices a station's jobs contend for.
@@ -369,21 +377,40 @@ fn run_job(
     cancel: watch::Receiver<bool>,
     stream: broadcast::Sender<String>,
 ) {
-    let loaded = load_campaign(&job.campaign_file)
-        .and_then(|c| load_station(&job.station_file).map(|s| (c, s)))
-        .map_err(|e| e.to_string());
-    let outcome: Result<(PathBuf, String), (State, String)> = match loaded {
+    // A job with a run directory goes on with it, from the run's own copies
+    // of its campaign and station (checked against their hashes), never
+    // from files that may have been edited since it started.
+    let resume = job
+        .run_dir
+        .clone()
+        .filter(|d| d.join(rig_campaign::record::JOURNAL).is_file());
+    let loaded = match &resume {
+        Some(dir) => load_run(dir)
+            .map(|r| (r.campaign, r.station))
+            .map_err(|e| e.to_string()),
+        None => load_campaign(&job.campaign_file)
+            .and_then(|c| load_station(&job.station_file).map(|s| (c, s)))
+            .map_err(|e| e.to_string())
+            .and_then(|(c, s)| {
+                let now = rig_campaign::record::sha256_hex(c.text.as_bytes());
+                match &job.campaign_sha256 {
+                    Some(then) if *then != now => Err(format!(
+                        "{} has changed since the job was submitted; submit it again to run it as it is now",
+                        job.campaign_file.display()
+                    )),
+                    _ => Ok((c, s)),
+                }
+            }),
+    };
+    let outcome: Result<(PathBuf, String, u8), (State, String)> = match loaded {
         Err(e) => Err((State::Failed, e)),
         Ok((campaign, station)) => {
             let runs = shared.lock().expect("daemon lock").runs.clone();
-            let resume = job
-                .run_dir
-                .clone()
-                .filter(|d| d.join("journal.jsonl").is_file());
             let options = RunOptions {
                 out_root: runs,
                 seed: None,
                 resume,
+                claims: Some(rig_report::paper::PAPER.to_string()),
             };
             let runtime = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
@@ -407,7 +434,7 @@ fn run_job(
                     ));
                     match result {
                         Ok(o) => {
-                            let report = rig_report::finish_run(&o.dir)
+                            let mut report = rig_report::finish_run(&o.dir)
                                 .map(|a| {
                                     a.iter()
                                         .map(|a| a.summary.clone())
@@ -415,12 +442,24 @@ fn run_job(
                                         .join("; ")
                                 })
                                 .unwrap_or_else(|e| format!("report failed: {e}"));
-                            Ok((o.dir, report))
+                            for b in &o.breaches {
+                                report.push_str(&format!("; outside its limit: {b}"));
+                            }
+                            Ok((o.dir.clone(), report, o.exit_code()))
                         }
-                        Err(e @ RunError::Interrupted { .. }) => {
-                            Err((State::Cancelled, e.to_string()))
+                        Err(e) => {
+                            // The data so far gets its report, which says
+                            // in its first lines that the run is incomplete.
+                            if let Some(dir) = e.run_dir() {
+                                let _ = rig_report::finish_run(dir);
+                            }
+                            match e {
+                                RunError::Interrupted { .. } => {
+                                    Err((State::Cancelled, e.to_string()))
+                                }
+                                e => Err((State::Failed, e.to_string())),
+                            }
                         }
-                        Err(e) => Err((State::Failed, e.to_string())),
                     }
                 }
             }
@@ -433,9 +472,10 @@ fn run_job(
     }
     s.cancels.remove(&job.id);
     match outcome {
-        Ok((dir, report)) => {
+        Ok((dir, report, exit_code)) => {
             if let Some(j) = s.jobs.get_mut(&job.id) {
                 j.run_dir = Some(dir);
+                j.exit_code = Some(exit_code);
             }
             s.set_state(&job.id, State::Finished, Some(report));
         }

@@ -5,16 +5,16 @@
 //! `tables/*.csv` in the run directory.
 
 use crate::doc::{Block, html, markdown};
-use crate::paper::claims;
+use crate::paper::Claim;
 use crate::svg::Plot;
-use crate::{Artifact, ReportError, journal};
+use crate::{Artifact, ReportError};
 use rig_analysis::predict::{ModelFigures, model_figures, open_loop};
 use rig_analysis::stats::{describe, student_t};
 use rig_campaign::plan::ProtocolSpec;
 use rig_campaign::protocols::batteries::BatteryKind;
 use rig_campaign::store::write_atomic;
 use rig_model::RobotParams;
-use serde_json::Value;
+use rig_campaign::record::{Journal, Standing, TrialDone};
 use std::path::Path;
 
 /// One closed-loop trial as the report needs it.
@@ -35,17 +35,14 @@ pub(crate) struct Groups {
 }
 
 impl Groups {
-    fn of(events: &[Value], kind: &str, key: &str) -> Groups {
+    fn of(journal: &Journal, kind: &str, key: impl Fn(&TrialDone) -> Option<f64>) -> Groups {
         let mut g = Groups {
             keys: Vec::new(),
             values: Vec::new(),
         };
-        for e in events
-            .iter()
-            .filter(|e| e["event"] == "trial_done" && e["kind"] == kind)
-        {
-            let k = e[key].as_f64().unwrap_or(0.0);
-            let v = e["result"].as_f64().unwrap_or(f64::NAN);
+        for e in journal.trials_of(kind) {
+            let k = key(e).unwrap_or(0.0);
+            let v = e.result.unwrap_or(f64::NAN);
             match g.keys.iter().position(|x| *x == k) {
                 Some(i) => g.values[i].push(v),
                 None => {
@@ -69,13 +66,15 @@ impl Groups {
     }
 }
 
-/// The paper's value of claim `id` as printed in `fixtures/paper.toml`, or
-/// "–" when the file has no such claim.
-pub(crate) fn paper_value(id: &str) -> String {
-    claims()
-        .into_iter()
-        .find(|c| c.id == id)
-        .map_or("–".into(), |c| format!("{}", c.value))
+impl Lab {
+    /// The paper's value of claim `id` as the run's claims print it, or
+    /// "–" when they have no such claim.
+    pub(crate) fn paper_value(&self, id: &str) -> String {
+        self.claims
+            .iter()
+            .find(|c| c.id == id)
+            .map_or("–".into(), |c| format!("{}", c.value))
+    }
 }
 
 pub(crate) fn f(v: f64, decimals: usize) -> String {
@@ -105,7 +104,8 @@ impl Out {
 
 /// Everything the report draws on.
 pub(crate) struct Lab {
-    pub(crate) events: Vec<Value>,
+    pub(crate) journal: Journal,
+    pub(crate) claims: Vec<Claim>,
     pub(crate) params: Option<RobotParams>,
     pub(crate) open: Groups,
     pub(crate) slope: Groups,
@@ -210,48 +210,47 @@ fn calibration_note(robot_file: &Path) -> Option<String> {
 }
 
 impl Lab {
-    pub(crate) fn gather(dir: &Path, events: Vec<Value>) -> Lab {
-        let start = events
-            .iter()
-            .find(|e| e["event"] == "run_started")
-            .cloned()
-            .unwrap_or_default();
-        let robot = start["station_file"]
-            .as_str()
-            .and_then(|p| rig_campaign::load_station(Path::new(p)).ok())
+    pub(crate) fn gather(dir: &Path, journal: Journal, claims: &[Claim]) -> Lab {
+        // The run's own station copy, so the report is the same wherever
+        // the run directory is and whatever the clone holds now.
+        let robot = rig_campaign::load_station(&dir.join(rig_campaign::record::inputs::STATION))
+            .ok()
             .and_then(|s| s.robot.map(|r| r.robot));
         let calibration_note = robot.as_ref().and_then(|r| calibration_note(&r.source));
         let robot_file = robot.as_ref().map(|r| r.source.clone());
         let mut params = robot.map(|r| r.params);
-        if let (Some(p), Some(curve)) = (params.as_mut(), fitted_motor(dir, &events)) {
+        if let (Some(p), Some(curve)) = (params.as_mut(), fitted_motor(dir, &journal)) {
             p.motor = curve;
         }
-        let open = Groups::of(&events, "open-loop-battery", "leg_hz");
-        let slope = Groups::of(&events, "slope-friction", "leg_hz");
-        let closed = Groups::of(&events, "closed-loop-battery", "command_deg");
-        let free_fall = Groups::of(&events, "free-fall", "trial").values.concat();
-        let steps = events
+        let open = Groups::of(&journal, "open-loop-battery", |t| t.leg_hz);
+        let slope = Groups::of(&journal, "slope-friction", |t| t.leg_hz);
+        let closed = Groups::of(&journal, "closed-loop-battery", |t| t.command_deg);
+        let free_fall = Groups::of(&journal, "free-fall", |_| Some(0.0))
+            .values
+            .concat();
+        let steps = journal
+            .trials_of("tail-step")
             .iter()
-            .filter(|e| e["event"] == "trial_done" && e["kind"] == "tail-step")
             .map(|e| {
                 (
-                    e["result"].as_f64().unwrap_or(f64::NAN),
-                    e["extra"]["steady_state_error_deg"]
-                        .as_f64()
+                    e.result.unwrap_or(f64::NAN),
+                    e.extra
+                        .get("steady_state_error_deg")
+                        .copied()
                         .unwrap_or(f64::NAN),
                 )
             })
             .collect();
-        let turns = events
+        let turns = journal
+            .trials_of("closed-loop-battery")
             .iter()
-            .filter(|e| e["event"] == "trial_done" && e["kind"] == "closed-loop-battery")
             .map(|e| Turn {
-                command: e["command_deg"].as_f64().unwrap_or(f64::NAN),
-                error: e["result"].as_f64().unwrap_or(f64::NAN),
-                hit_stop: e["hit_stop"] == true,
-                reach_s: e["extra"]["reach_time_s"].as_f64(),
-                half_s: e["extra"]["half_time_s"].as_f64(),
-                peak_s: e["extra"]["peak_time_s"].as_f64(),
+                command: e.command_deg.unwrap_or(f64::NAN),
+                error: e.result.unwrap_or(f64::NAN),
+                hit_stop: e.hit_stop == Some(true),
+                reach_s: e.extra.get("reach_time_s").copied(),
+                half_s: e.extra.get("half_time_s").copied(),
+                peak_s: e.extra.get("peak_time_s").copied(),
             })
             .collect();
         let planned = planned_of_campaign(dir);
@@ -288,7 +287,8 @@ impl Lab {
             _ => Vec::new(),
         };
         Lab {
-            events,
+            journal,
+            claims: claims.to_vec(),
             params,
             open,
             slope,
@@ -312,48 +312,72 @@ impl Lab {
     }
 }
 
-pub(crate) fn fitted_motor(dir: &Path, events: &[Value]) -> Option<rig_model::MotorCurve> {
-    let e = events
-        .iter()
-        .find(|e| e["event"] == "protocol_done" && e["kind"] == "dyno-sweep")?;
-    let protocol = e["protocol"].as_str()?;
+pub(crate) fn fitted_motor(dir: &Path, journal: &Journal) -> Option<rig_model::MotorCurve> {
+    let protocol = &journal.sweeps_done().first()?.protocol;
     rig_campaign::load_motor(&dir.join(protocol).join("fitted-motor.toml"))
         .ok()
         .map(|m| m.curve)
 }
 
-/// Write the report of the run in `dir`.
-pub fn write_report(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
-    let events = journal(dir)?;
-    let start = events
-        .iter()
-        .find(|e| e["event"] == "run_started")
-        .cloned()
-        .unwrap_or_default();
-    let lab = Lab::gather(dir, events);
-    let mut blocks = vec![
-        Block::Heading(
-            1,
-            format!(
-                "Lab report: {}",
-                start["campaign"].as_str().unwrap_or("run")
-            ),
-        ),
-        Block::Para(format!(
-            "Campaign {}, seed {}, station {}{}; rig {}. Set beside the TAYLRoACH paper (shared reference: taylroach-paper.txt).",
-            start["campaign"].as_str().unwrap_or("?"),
-            start["seed"],
-            start["station"].as_str().unwrap_or("?"),
-            if start["virtual_time"] == true {
-                " (emulated, virtual time)"
-            } else {
-                ""
-            },
-            start["rig_version"].as_str().unwrap_or("?"),
+/// The first lines of the report of a run that did not finish: what
+/// stopped it and what is missing, so nobody mistakes it for a whole run.
+pub(crate) fn standing_notice(journal: &Journal, dir: &Path) -> Option<String> {
+    let missing = journal.missing();
+    let lacking = if missing.is_empty() {
+        String::new()
+    } else {
+        format!(" Missing: {}.", missing.join("; "))
+    };
+    let resume = format!(
+        " The figures below use only the data taken; go on with `rig run --resume {}`.",
+        dir.display()
+    );
+    let torn = journal.torn.as_ref().map_or(String::new(), |t| {
+        format!(
+            " The journal's last line ({}) was cut short by a crash and is set aside.",
+            t.line
+        )
+    });
+    match journal.standing() {
+        Standing::Finished => (!torn.is_empty()).then(|| torn.trim().to_string()),
+        Standing::Failed(error) => Some(format!(
+            "**This run FAILED and is incomplete**: {error}.{lacking}{resume}{torn}"
         )),
-    ];
-    let claims = claims();
-    let judged = crate::verdicts::judge(&lab, &claims);
+        Standing::Interrupted(during) => Some(format!(
+            "**This run was INTERRUPTED and is incomplete** (during {during}).{lacking}{resume}{torn}"
+        )),
+        Standing::Incomplete => Some(format!(
+            "**This run is INCOMPLETE**: its journal ends without a finish, failure or interruption (the process was killed or crashed, or is still running).{lacking}{resume}{torn}"
+        )),
+    }
+}
+
+/// Write the report of the run in `dir`.
+pub fn write_report(dir: &Path, journal: Journal, claims: &[Claim]) -> Result<Vec<Artifact>, ReportError> {
+    let start = journal
+        .started()
+        .cloned()
+        .ok_or_else(|| ReportError::NotARun(dir.to_path_buf()))?;
+    let notice = standing_notice(&journal, dir);
+    let lab = Lab::gather(dir, journal, claims);
+    let mut blocks = vec![Block::Heading(1, format!("Lab report: {}", start.campaign))];
+    if let Some(n) = &notice {
+        blocks.push(Block::Para(n.clone()));
+    }
+    blocks.push(Block::Para(format!(
+        "Campaign {}, seed {}, station {}{}; rig {} (commit {}). Set beside the TAYLRoACH paper (shared reference: taylroach-paper.txt).",
+        start.campaign,
+        start.seed,
+        start.station,
+        if start.virtual_time {
+            " (emulated, virtual time)"
+        } else {
+            ""
+        },
+        start.rig_version,
+        start.git_commit,
+    )));
+    let judged = crate::verdicts::judge(&lab, claims);
     let (verdict_blocks, comparison) = crate::verdicts::blocks(&lab, &judged);
     let (consistent, predicted, unmeasured) = crate::verdicts::headline(&judged);
     blocks.extend(verdict_blocks);
@@ -396,7 +420,8 @@ pub fn write_report(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
     written.push(Artifact {
         path: md,
         summary: format!(
-            "lab report: {consistent} of {predicted} held-out predictions consistent, {} inconsistent, {unmeasured} not measured",
+            "lab report{}: {consistent} of {predicted} held-out predictions consistent, {} inconsistent, {unmeasured} not measured",
+            if notice.is_some() { " (RUN INCOMPLETE: see its first lines)" } else { "" },
             predicted - consistent - unmeasured
         ),
     });

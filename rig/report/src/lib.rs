@@ -17,6 +17,8 @@ pub mod stability;
 pub mod svg;
 mod verdicts;
 
+use rig_campaign::record::Journal;
+use rig_campaign::record::lock::RunLock;
 use std::path::{Path, PathBuf};
 
 /// A report that could not be written.
@@ -25,6 +27,9 @@ pub enum ReportError {
     /// Not a run directory.
     #[error("{}: not a run directory (no journal.jsonl); give a folder that rig run made", .0.display())]
     NotARun(PathBuf),
+    /// The run cannot be reported (damaged, locked, inputs changed).
+    #[error("{0}")]
+    Run(String),
     /// A file of the run could not be read or written.
     #[error("{}: {message}", path.display())]
     File {
@@ -44,29 +49,45 @@ pub struct Artifact {
     pub summary: String,
 }
 
-/// The journal's events, in order.
-pub fn journal(dir: &Path) -> Result<Vec<serde_json::Value>, ReportError> {
-    let path = dir.join(rig_campaign::store::JOURNAL);
-    if !path.is_file() {
-        return Err(ReportError::NotARun(dir.to_path_buf()));
-    }
-    rig_campaign::runner::read_journal(dir).map_err(|e| ReportError::File {
-        path,
-        message: e.to_string(),
-    })
+/// The journal of the run in `dir`, verified.
+pub fn journal(dir: &Path) -> Result<Journal, ReportError> {
+    Journal::read(dir).map_err(|e| ReportError::Run(e.to_string()))
 }
 
-/// Write everything a run's data supports; returns what was written.
+/// Write everything a run's data supports; returns what was written. The
+/// run is read from its own copies (campaign, station, claims), its data
+/// files are checked against their journaled hashes (rebuilt from the
+/// journal where it can, refused where it cannot), and nothing here depends
+/// on the time it runs, so reporting twice writes the same files.
 pub fn finish_run(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
-    let events = journal(dir)?;
-    let mut artifacts = Vec::new();
-    for e in &events {
-        if e["event"] == "protocol_done" && e["kind"] == "dyno-sweep" {
-            let protocol = e["protocol"].as_str().unwrap_or("dyno-sweep");
-            let device = e["device"].as_str().unwrap_or("");
-            artifacts.extend(motor::write_fit(dir, protocol, device)?);
-        }
+    if !dir.join(rig_campaign::record::JOURNAL).is_file() {
+        return Err(ReportError::NotARun(dir.to_path_buf()));
     }
-    artifacts.extend(lab::write_report(dir)?);
+    let _lock = RunLock::acquire(dir).map_err(|e| ReportError::Run(e.to_string()))?;
+    let run = rig_campaign::load_run(dir).map_err(|e| ReportError::Run(e.to_string()))?;
+    let mut artifacts = Vec::new();
+    let rebuilt = rig_campaign::record::files::check(dir, &run.journal, &run.campaign)
+        .map_err(|e| ReportError::Run(format!("{}: {e}", dir.display())))?;
+    for note in rebuilt {
+        artifacts.push(Artifact {
+            path: dir.to_path_buf(),
+            summary: note,
+        });
+    }
+    let claims = match &run.claims {
+        Some(text) => paper::parse_claims(text).map_err(|e| ReportError::File {
+            path: dir.join(rig_campaign::record::inputs::CLAIMS),
+            message: e.to_string(),
+        })?,
+        None => paper::claims(),
+    };
+    for sweep in run.journal.sweeps_done() {
+        artifacts.extend(motor::write_fit(
+            dir,
+            &sweep.protocol,
+            sweep.device.as_deref().unwrap_or(""),
+        )?);
+    }
+    artifacts.extend(lab::write_report(dir, run.journal, &claims)?);
     Ok(artifacts)
 }

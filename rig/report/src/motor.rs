@@ -6,10 +6,9 @@
 use crate::{Artifact, ReportError};
 use rig_analysis::motor_fit::{MotorFit, fit_motor};
 use rig_analysis::sweep::{Sweep, load_sweep};
-use rig_campaign::store::{utc_iso, write_atomic};
+use rig_campaign::store::write_atomic;
 use std::fmt::Write;
 use std::path::Path;
-use std::time::SystemTime;
 
 const RPM: f64 = std::f64::consts::PI / 30.0;
 
@@ -35,7 +34,6 @@ pub fn motor_toml(name: &str, fit: &MotorFit, sweep: &Sweep, source: &str, devic
     let _ = writeln!(s, "[fit]");
     let _ = writeln!(s, "source = {source:?}");
     let _ = writeln!(s, "device = {device:?}");
-    let _ = writeln!(s, "fitted_utc = {:?}", utc_iso(SystemTime::now()));
     let _ = writeln!(s, "readings = {}", sweep.readings);
     let _ = writeln!(s, "points = {}", fit.readings);
     let _ = writeln!(s, "residual_rms_mNm = {:.6}", fit.residual_rms * 1e3);

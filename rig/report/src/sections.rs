@@ -4,10 +4,9 @@
 //! model's section III numbers. `lab` gathers the data and calls them.
 
 use crate::doc::{Block, csv};
-use crate::lab::{Lab, Out, f, fitted_motor, paper_value};
+use crate::lab::{Lab, Out, f, fitted_motor};
 use crate::svg::{Plot, Series, Style};
 use rig_analysis::stats::{describe, holm, rms};
-use serde_json::Value;
 use std::path::Path;
 
 /// The motor section.
@@ -16,10 +15,10 @@ pub(crate) fn motor(lab: &Lab, dir: &Path, out: &mut Out) {
     out.blocks
         .push(Block::Heading(2, "Tail motor (Fig. 5)".into()));
     let sweep = lab
-        .events
-        .iter()
-        .find(|e| e["event"] == "protocol_done" && e["kind"] == "dyno-sweep")
-        .and_then(|e| e["protocol"].as_str().map(String::from));
+        .journal
+        .sweeps_done()
+        .first()
+        .map(|p| p.protocol.clone());
     match sweep
         .as_deref()
         .and_then(|p| std::fs::read_to_string(dir.join(p).join("torque-speed.csv")).ok())
@@ -41,7 +40,7 @@ pub(crate) fn motor(lab: &Lab, dir: &Path, out: &mut Out) {
                 .map(|r| (r[1], r[5], 0.0))
                 .collect();
             fitted.sort_by(|a, b| a.0.total_cmp(&b.0));
-            if let Some(m) = fitted_motor(dir, &lab.events) {
+            if let Some(m) = fitted_motor(dir, &lab.journal) {
                 out.blocks.push(Block::Para(format!(
                     "Fitted piecewise-linear model: plateau {:.4} mN·m, knee {:.0} rpm, no-load {:.0} rpm ({}/fitted-motor.toml).",
                     m.plateau_torque * 1e3,
@@ -164,7 +163,7 @@ pub(crate) fn free_fall(lab: &Lab, out: &mut Out) {
         out.blocks.push(Block::Para(format!(
             "{} trials: mean yaw rate {:.1} °/s (sd {:.1}, 95 % CI ± {:.1}); the model gives {}; the paper measured {} °/s against its model's {} °/s.",
             d.n, d.mean, d.sd, d.ci95, lab.model.as_ref().map_or("–".into(), |m| format!("{:.1} °/s", m.free_fall)),
-            paper_value("free-fall-measured"), paper_value("free-fall-model")
+            lab.paper_value("free-fall-measured"), lab.paper_value("free-fall-model")
         )));
     }
 }
@@ -301,11 +300,7 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
             "Not measured: the run has no closed-loop-battery.".into(),
         ));
     } else {
-        let trials: Vec<&Value> = lab
-            .events
-            .iter()
-            .filter(|e| e["event"] == "trial_done" && e["kind"] == "closed-loop-battery")
-            .collect();
+        let trials = lab.journal.trials_of("closed-loop-battery");
         let head: Vec<String> = [
             "commanded (°)",
             "n",
@@ -317,7 +312,7 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
         ]
         .map(String::from)
         .to_vec();
-        let paper = |c: f64| paper_value(&format!("table1-{c:.0}"));
+        let paper = |c: f64| lab.paper_value(&format!("table1-{c:.0}"));
         let rows: Vec<Vec<String>> = lab
             .closed
             .keys
@@ -327,7 +322,7 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
                 let d = describe(v);
                 let hits = trials
                     .iter()
-                    .filter(|e| e["command_deg"].as_f64() == Some(*c) && e["hit_stop"] == true)
+                    .filter(|e| e.command_deg == Some(*c) && e.hit_stop == Some(true))
                     .count();
                 vec![
                     f(*c, 0),
@@ -345,14 +340,8 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
         let turned = |hit: bool| -> Vec<(f64, f64, f64)> {
             trials
                 .iter()
-                .filter(|e| (e["hit_stop"] == true) == hit)
-                .filter_map(|e| {
-                    Some((
-                        e["command_deg"].as_f64()?,
-                        e["extra"]["turned_deg"].as_f64()?,
-                        0.0,
-                    ))
-                })
+                .filter(|e| (e.hit_stop == Some(true)) == hit)
+                .filter_map(|e| Some((e.command_deg?, *e.extra.get("turned_deg")?, 0.0)))
                 .collect()
         };
         let top = lab.closed.keys.iter().cloned().fold(0.0, f64::max);
@@ -398,17 +387,17 @@ pub(crate) fn tail_step(lab: &Lab, dir: &Path, out: &mut Out) {
     } else {
         let s = describe(&lab.steps.iter().map(|s| s.0).collect::<Vec<_>>());
         let e = describe(&lab.steps.iter().map(|s| s.1).collect::<Vec<_>>());
-        out.blocks.push(Block::Para(format!("{} steps: 5 % settling time {:.3} s (sd {:.3}), steady-state error {:.2}° (sd {:.2}); the paper: {} s and {}°.", s.n, s.mean, s.sd, e.mean, e.sd, paper_value("tail-step-settling"), paper_value("tail-step-error"))));
+        out.blocks.push(Block::Para(format!("{} steps: 5 % settling time {:.3} s (sd {:.3}), steady-state error {:.2}° (sd {:.2}); the paper: {} s and {}°.", s.n, s.mean, s.sd, e.mean, e.sd, lab.paper_value("tail-step-settling"), lab.paper_value("tail-step-error"))));
         let first = lab
-            .events
-            .iter()
-            .find(|e| e["event"] == "trial_done" && e["kind"] == "tail-step")
-            .and_then(|e| e["file"].as_str().map(String::from));
+            .journal
+            .trials_of("tail-step")
+            .first()
+            .and_then(|e| e.file.clone());
         if let Some(text) = first.and_then(|file| std::fs::read_to_string(dir.join(file)).ok()) {
             let mut lines = text.lines();
             let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-            let col = |name: &str| header.iter().position(|h| h.starts_with(name));
-            if let (Some(t), Some(a)) = (col("timestamp"), col("tailAngle")) {
+            let col = |name: &str| header.iter().position(|h| *h == name);
+            if let (Some(t), Some(a)) = (col("timestamp_s"), col("tail_angle_deg")) {
                 let rows: Vec<Vec<f64>> = lines
                     .map(|l| l.split(',').filter_map(|c| c.parse().ok()).collect())
                     .collect();
@@ -449,7 +438,7 @@ pub(crate) fn model(lab: &Lab, dir: &Path, out: &mut Out) {
             2,
             "The model for this robot (section III)".into(),
         ));
-        let motor = if fitted_motor(dir, &lab.events).is_some() {
+        let motor = if fitted_motor(dir, &lab.journal).is_some() {
             "the motor fitted by this run's sweep"
         } else {
             "the robot file's motor"

@@ -29,7 +29,7 @@ pub fn write_stability(
     let mut counts = vec![[0usize; 3]; claims.len()];
     let mut turns: Vec<(f64, usize, usize)> = Vec::new();
     for dir in dirs {
-        let lab = Lab::gather(dir, journal(dir)?);
+        let lab = Lab::gather(dir, journal(dir)?, &claims);
         for (i, j) in judge(&lab, &claims).iter().enumerate() {
             counts[i][match j.verdict {
                 Verdict::Consistent => 0,

@@ -173,6 +173,11 @@ impl Layout {
             .map(|(_, text)| Layout::from_toml(text).expect("shipped layouts are valid"))
     }
 
+    /// The descriptor text of a shipped layout.
+    pub fn builtin_text(name: &str) -> Option<&'static str> {
+        BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+    }
+
     /// Names of the shipped layouts.
     pub fn builtin_names() -> Vec<&'static str> {
         BUILTIN.iter().map(|(n, _)| *n).collect()

@@ -1,0 +1,165 @@
+//! The run's tidy data files, from the journal: `results.csv` (one row per
+//! trial) and the naming rule every data file's columns follow (snake_case,
+//! the unit last: `yaw_rate_deg_s`), with the data dictionary entries that
+//! say what each column holds. Numbers are written at full precision (the
+//! shortest text that reads back as the same `f64`).
+
+use crate::plan::Campaign;
+use crate::record::{Journal, TrialDone};
+use std::collections::BTreeSet;
+
+/// A unit as a column-name suffix: `deg/s` → `deg_s`, `%` → `pct`,
+/// `N·m` → `n_m`, `mN·m` → `mn_m`.
+pub fn unit_suffix(unit: &str) -> String {
+    let unit = unit.replace('%', "pct").replace('°', "deg");
+    let mut out = String::new();
+    for c in unit.chars() {
+        if c.is_ascii_alphanumeric() {
+            out.push(c.to_ascii_lowercase());
+        } else if !out.ends_with('_') && !out.is_empty() {
+            out.push('_');
+        }
+    }
+    out.trim_end_matches('_').to_string()
+}
+
+/// A field name (`yawRate`, `tail angle`) and unit as a column name:
+/// `yaw_rate_deg_s`.
+pub fn column_name(name: &str, unit: &str) -> String {
+    let mut out = String::new();
+    let mut prev_lower = false;
+    for c in name.chars() {
+        if c.is_ascii_uppercase() {
+            if prev_lower {
+                out.push('_');
+            }
+            out.push(c.to_ascii_lowercase());
+            prev_lower = false;
+        } else if c.is_ascii_alphanumeric() {
+            out.push(c);
+            prev_lower = c.is_ascii_lowercase() || c.is_ascii_digit();
+        } else {
+            if !out.ends_with('_') && !out.is_empty() {
+                out.push('_');
+            }
+            prev_lower = false;
+        }
+    }
+    let suffix = unit_suffix(unit);
+    let out = out.trim_end_matches('_').to_string();
+    if suffix.is_empty() || out.ends_with(&format!("_{suffix}")) {
+        out
+    } else {
+        format!("{out}_{suffix}")
+    }
+}
+
+/// The fixed columns of `results.csv`: (name, unit, meaning).
+pub const RESULTS_COLUMNS: &[(&str, &str, &str)] = &[
+    ("protocol", "", "the protocol's name in the campaign"),
+    (
+        "kind",
+        "",
+        "the protocol's kind: free-fall, tail-step, open-loop-battery, closed-loop-battery, slope-friction",
+    ),
+    ("trial", "", "the trial's index in its protocol, from 0"),
+    ("leg_hz", "Hz", "leg frequency set, where the protocol sets one"),
+    (
+        "command_deg",
+        "deg",
+        "commanded turn, where the protocol sets one",
+    ),
+    ("repeat", "", "repeat number within its condition, from 0"),
+    (
+        "result",
+        "see unit",
+        "the trial's headline number: yaw rate (free fall, open loop), heading error (closed loop), 5 % settling time (tail step), friction coefficient mu = tan(slope angle) (slope friction); empty when the telemetry gave none",
+    ),
+    ("unit", "", "the unit of result"),
+    (
+        "hit_stop",
+        "",
+        "true when the tail reached its mechanical stop during the turn; empty where not measured",
+    ),
+    (
+        "seed",
+        "",
+        "the trial's own seed (mixed from the run's seed, the protocol's position and the trial's index)",
+    ),
+];
+
+/// What the extra columns of `results.csv` mean, by name.
+pub fn extra_meaning(name: &str) -> &'static str {
+    match name {
+        "angle_deg" => "the slope angle the bisection ended at (mu = tan of it)",
+        "reach_time_s" => "time from the command until the heading first reached it",
+        "half_time_s" => "time from the command until the heading reached half of it",
+        "peak_time_s" => "time from the command until the heading's peak",
+        "turned_deg" => "the heading change the turn made",
+        "steady_state_error_deg" => "the tail's distance from its set point once settled",
+        _ => "a number the trial's evaluation gave, its unit last in its name",
+    }
+}
+
+/// The extra columns the journal's trials carry, sorted.
+pub fn extra_columns(trials: &[&TrialDone]) -> Vec<String> {
+    let names: BTreeSet<&String> = trials.iter().flat_map(|t| t.extra.keys()).collect();
+    names.into_iter().cloned().collect()
+}
+
+fn number(v: Option<f64>) -> String {
+    v.map_or(String::new(), |v| v.to_string())
+}
+
+/// `results.csv`: one row per trial, from the journal, in campaign order.
+pub fn results_csv(campaign: &Campaign, journal: &Journal) -> Vec<u8> {
+    let trials = journal.trials();
+    let extras = extra_columns(&trials);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let header: Vec<&str> = RESULTS_COLUMNS
+        .iter()
+        .map(|c| c.0)
+        .chain(extras.iter().map(String::as_str))
+        .collect();
+    let _ = w.write_record(&header);
+    for protocol in &campaign.protocols {
+        let mut rows: Vec<&&TrialDone> = trials
+            .iter()
+            .filter(|t| t.protocol == protocol.name)
+            .collect();
+        rows.sort_by_key(|t| t.trial);
+        for t in rows {
+            let mut record = vec![
+                t.protocol.clone(),
+                t.kind.clone(),
+                t.trial.to_string(),
+                number(t.leg_hz),
+                number(t.command_deg),
+                t.repeat.map_or(String::new(), |r| r.to_string()),
+                number(t.result),
+                t.unit.clone(),
+                t.hit_stop.map_or(String::new(), |h| h.to_string()),
+                t.seed.to_string(),
+            ];
+            record.extend(extras.iter().map(|k| number(t.extra.get(k).copied())));
+            let _ = w.write_record(&record);
+        }
+    }
+    w.into_inner().unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_are_snake_case_with_the_unit_last() {
+        assert_eq!(column_name("yawRate", "deg/s"), "yaw_rate_deg_s");
+        assert_eq!(column_name("timestamp", "s"), "timestamp_s");
+        assert_eq!(column_name("sampleIndex", ""), "sample_index");
+        assert_eq!(column_name("duty", "%"), "duty_pct");
+        assert_eq!(column_name("torque", "mN·m"), "torque_mn_m");
+        assert_eq!(column_name("BEMF", "V"), "bemf_v");
+        assert_eq!(unit_suffix("oz·in"), "oz_in");
+    }
+}

@@ -1,0 +1,255 @@
+//! The robot protocols inside a run: a battery of trials (free fall, tail
+//! step, open- and closed-loop turns) and the slope-friction bisections, each
+//! trial on its own connection (a fresh twin per trial on the emulated
+//! station, so a trial's randomness is its own whenever it runs), its
+//! telemetry file and its result journaled before the next begins, and the
+//! robot stopped on any interruption. Called by `runner`.
+
+use crate::protocols::RobotTrial;
+use crate::protocols::batteries::Battery;
+use crate::protocols::slope::SlopeFriction;
+use crate::record::{Device, Event, Interrupted, ProtocolDone, SlopeStep, TrialDone};
+use crate::runner::{Context, ProtocolResult, RunError, cancelled, trial_failed};
+use crate::trials::{TrialRobot, robot_trial, slope_trial, telemetry_csv, trial_seed};
+use rig_devices::Robot;
+
+impl Context<'_, '_> {
+    /// Record the robot's identification once per process, for provenance.
+    /// It runs on a connection of its own, so no trial's exchanges (and on
+    /// the twin, no trial's randomness) depend on whether it ran first.
+    async fn identify(&mut self, protocol: &str) -> Result<(), RunError> {
+        if self.identified {
+            return Ok(());
+        }
+        let dir = self.dir();
+        let (address, id) = self
+            .bench
+            .identify()
+            .await?
+            .map_err(|e| trial_failed(protocol, "identifying the robot", e, dir))?;
+        self.identified = true;
+        self.record(Event::Device(Device {
+            role: "robot".into(),
+            address: Some(address),
+            id,
+        }))
+    }
+
+    /// Stop the robot after an interruption and say what happened.
+    async fn interrupted(&mut self, robot: &mut TrialRobot, during: String) -> RunError {
+        let stopped = robot.robot.stop().await;
+        let motors_off = robot
+            .twin
+            .as_ref()
+            .map(|t| t.lock().expect("twin lock").motors_off());
+        let safety = match (&stopped, motors_off) {
+            (Ok(()), Some(true)) => format!(
+                "sent stop to robot 0x{:04X}; its motors are off",
+                robot.robot.address()
+            ),
+            (Ok(()), _) => format!("sent stop to robot 0x{:04X}", robot.robot.address()),
+            (Err(e), _) => format!("stop to the robot FAILED ({e}): switch it off by hand"),
+        };
+        let _ = self.record(Event::Interrupted(Interrupted {
+            during: during.clone(),
+            robot_stopped: Some(stopped.is_ok()),
+            motors_off,
+            brake_released: None,
+        }));
+        RunError::Interrupted {
+            during,
+            safety,
+            dir: self.dir(),
+        }
+    }
+
+    fn finish(&mut self, protocol: &str, kind: &str, steps: usize) -> Result<(), RunError> {
+        self.record(Event::ProtocolDone(ProtocolDone {
+            protocol: protocol.into(),
+            kind: kind.into(),
+            steps,
+            device: None,
+            file: None,
+            readings: None,
+        }))?;
+        self.observer.protocol_finished(protocol, true);
+        Ok(())
+    }
+}
+
+fn describe_trial(trial: &RobotTrial, total: usize) -> String {
+    let mut parts = vec![format!("trial {} of {total}", trial.index + 1)];
+    if let Some(f) = trial.condition.leg_hz {
+        parts.push(format!("{f} Hz"));
+    }
+    if let Some(c) = trial.condition.command_deg {
+        parts.push(format!("{c}°"));
+    }
+    parts.join(", ")
+}
+
+/// A battery's trials, each journaled with its telemetry file.
+pub(crate) async fn run_battery(
+    cx: &mut Context<'_, '_>,
+    position: usize,
+    battery: &Battery,
+) -> Result<ProtocolResult, RunError> {
+    let total = battery.trials.len();
+    let kind = battery.kind.name();
+    cx.observer.protocol_started(&battery.name, kind, total);
+    let mut ran = 0;
+    for trial in &battery.trials {
+        if cx
+            .done
+            .trials
+            .contains(&(battery.name.clone(), trial.index))
+        {
+            continue;
+        }
+        let what = describe_trial(trial, total);
+        cx.observer.step(&battery.name, trial.index, total, &what);
+        cx.identify(&battery.name).await?;
+        let seed = trial_seed(cx.seed, position, trial.index);
+        let mut robot = cx.bench.robot(seed).await?;
+        let mut hands = cx.bench.hands(&robot);
+        let mut cancel = cx.cancel.clone();
+        let mut no_progress = |_| {};
+        let outcome = tokio::select! {
+            biased;
+            _ = cancelled(&mut cancel) => None,
+            r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
+        };
+        let samples = match outcome {
+            None => {
+                return Err(cx
+                    .interrupted(&mut robot, format!("{} {what}", battery.name))
+                    .await);
+            }
+            Some(Err(e)) => {
+                let _ = robot.robot.stop().await;
+                return Err(trial_failed(&battery.name, &what, e, cx.dir()));
+            }
+            Some(Ok(samples)) => samples,
+        };
+        let role = cx.station.robot.as_ref().expect("the bench had a robot");
+        cx.observer
+            .telemetry(&battery.name, trial.index, &role.layout, &samples);
+        let result = cx
+            .evaluator
+            .evaluate(trial, &role.layout, &samples, &role.robot.params);
+        let file = format!("{}/trial-{:04}.csv", battery.name, trial.index);
+        cx.write_data(&file, &telemetry_csv(&role.layout, &samples))?;
+        let result = result.map_err(|e| trial_failed(&battery.name, &what, e, cx.dir()))?;
+        let value = result.value.is_finite().then_some(result.value);
+        cx.record(Event::TrialDone(TrialDone {
+            protocol: battery.name.clone(),
+            kind: kind.into(),
+            trial: trial.index,
+            leg_hz: trial.condition.leg_hz,
+            command_deg: trial.condition.command_deg,
+            repeat: Some(trial.condition.repeat),
+            result: value,
+            unit: result.unit.clone(),
+            hit_stop: result.hit_stop,
+            extra: result
+                .extra
+                .iter()
+                .filter(|(_, v)| v.is_finite())
+                .cloned()
+                .collect(),
+            seed,
+            file: Some(file),
+            samples: Some(samples.len()),
+            steps: None,
+        }))?;
+        cx.observer
+            .trial_done(&battery.name, trial.index, result.value, &result.unit);
+        cx.bench.give_back(robot);
+        ran += 1;
+    }
+    cx.finish(&battery.name, kind, total)?;
+    Ok(ProtocolResult {
+        name: battery.name.clone(),
+        kind: kind.into(),
+        summary: format!("{total} trials ({ran} run now)"),
+    })
+}
+
+/// The slope-friction bisections, one journaled trial per bisection.
+pub(crate) async fn run_slope(
+    cx: &mut Context<'_, '_>,
+    position: usize,
+    slope: &SlopeFriction,
+) -> Result<ProtocolResult, RunError> {
+    let plan = slope.trials();
+    let total = plan.len();
+    cx.observer
+        .protocol_started(&slope.name, "slope-friction", total);
+    for (index, &(leg_hz, repeat)) in plan.iter().enumerate() {
+        if cx.done.trials.contains(&(slope.name.clone(), index)) {
+            continue;
+        }
+        let what = format!("trial {} of {total}, {leg_hz} Hz", index + 1);
+        cx.observer.step(&slope.name, index, total, &what);
+        cx.identify(&slope.name).await?;
+        let seed = trial_seed(cx.seed, position, index);
+        let mut robot = cx.bench.robot(seed).await?;
+        let mut hands = cx.bench.hands(&robot);
+        let mut cancel = cx.cancel.clone();
+        let outcome = tokio::select! {
+            biased;
+            _ = cancelled(&mut cancel) => None,
+            r = slope_trial(&mut robot.robot, &mut hands, slope, leg_hz) => Some(r),
+        };
+        let bisection = match outcome {
+            None => {
+                return Err(cx
+                    .interrupted(&mut robot, format!("{} {what}", slope.name))
+                    .await);
+            }
+            Some(Err(e)) => {
+                let _ = robot.robot.stop().await;
+                return Err(trial_failed(&slope.name, &what, e, cx.dir()));
+            }
+            Some(Ok(b)) => b,
+        };
+        let mu = bisection.mu();
+        cx.record(Event::TrialDone(TrialDone {
+            protocol: slope.name.clone(),
+            kind: "slope-friction".into(),
+            trial: index,
+            leg_hz: Some(leg_hz),
+            command_deg: None,
+            repeat: Some(repeat),
+            result: mu.is_finite().then_some(mu),
+            unit: "dimensionless".into(),
+            hit_stop: None,
+            extra: [("angle_deg".to_string(), bisection.angle())]
+                .into_iter()
+                .filter(|(_, v)| v.is_finite())
+                .collect(),
+            seed,
+            file: None,
+            samples: None,
+            steps: Some(
+                bisection
+                    .steps
+                    .iter()
+                    .map(|(a, o)| SlopeStep {
+                        angle_deg: *a,
+                        outcome: o.name().into(),
+                    })
+                    .collect(),
+            ),
+        }))?;
+        cx.observer
+            .trial_done(&slope.name, index, mu, "dimensionless");
+        cx.bench.give_back(robot);
+    }
+    cx.finish(&slope.name, "slope-friction", total)?;
+    Ok(ProtocolResult {
+        name: slope.name.clone(),
+        kind: "slope-friction".into(),
+        summary: format!("{total} bisections"),
+    })
+}
