@@ -6,16 +6,17 @@
 mod common;
 use common::*;
 
-use serde_json::Value;
+use rig_campaign::record::{Event, Journal, TrialDone};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Mean result of a protocol's trials matching `keep`.
-fn mean(events: &[Value], protocol: &str, keep: impl Fn(&Value) -> bool) -> (f64, usize) {
-    let v: Vec<f64> = events
-        .iter()
-        .filter(|e| e["event"] == "trial_done" && e["protocol"] == protocol && keep(e))
-        .map(|e| e["result"].as_f64().unwrap())
+fn mean(journal: &Journal, protocol: &str, keep: impl Fn(&TrialDone) -> bool) -> (f64, usize) {
+    let v: Vec<f64> = journal
+        .trials()
+        .into_iter()
+        .filter(|e| e.protocol == protocol && keep(e))
+        .map(|e| e.result.unwrap())
         .collect();
     (v.iter().sum::<f64>() / v.len() as f64, v.len())
 }
@@ -39,7 +40,7 @@ fn the_paper_campaign_gives_results_of_the_papers_size() {
     assert!(stdout.contains("run directory: "), "{stdout}");
     let dir = only_dir(&out);
     let events = journal(&dir);
-    let at = |hz: f64| mean(&events, "open-loop", |e| e["leg_hz"].as_f64() == Some(hz));
+    let at = |hz: f64| mean(&events, "open-loop", |e| e.leg_hz == Some(hz));
     let (standing, n) = at(0.0);
     assert_eq!(n, 10);
     let (slow, _) = at(3.3);
@@ -59,13 +60,10 @@ fn the_paper_campaign_gives_results_of_the_papers_size() {
     // sweep pools twenty batteries for that.)
     let rms = |deg: f64| {
         let v: Vec<f64> = events
-            .iter()
-            .filter(|e| {
-                e["event"] == "trial_done"
-                    && e["protocol"] == "closed-loop"
-                    && e["command_deg"].as_f64() == Some(deg)
-            })
-            .map(|e| e["result"].as_f64().unwrap())
+            .trials()
+            .into_iter()
+            .filter(|e| e.protocol == "closed-loop" && e.command_deg == Some(deg))
+            .map(|e| e.result.unwrap())
             .collect();
         assert_eq!(v.len(), 10);
         (v.iter().map(|x| x * x).sum::<f64>() / 10.0).sqrt()
@@ -75,33 +73,24 @@ fn the_paper_campaign_gives_results_of_the_papers_size() {
     assert!(r90 > r30.max(r60), "RMS {r90} at 90°");
     // Every trial has its telemetry with units in the header, and a row.
     let trial = std::fs::read_to_string(dir.join("open-loop/trial-0000.csv")).unwrap();
-    assert!(trial.lines().next().unwrap().contains("gyroZ (deg/s)"));
+    assert!(trial.lines().next().unwrap().contains(",gyro_z_deg_s,"));
     let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     assert_eq!(results.lines().count(), 1 + 24 + 10 + 80 + 30 + 10);
     // Provenance: version, seed, station, the devices' identities.
-    let start = &events[0];
-    assert_eq!(start["event"], "run_started");
-    assert_eq!(start["seed"], 2013);
-    assert!(start["rig_version"].is_string() && start["station"] == "emulated");
+    let Event::RunStarted(start) = &events.entries[0].event else {
+        panic!("the journal opens with run_started");
+    };
+    assert_eq!(start.seed, 2013);
+    assert!(!start.rig_version.is_empty() && start.station == "emulated");
     assert!(
         events
-            .iter()
-            .any(|e| e["event"] == "device" && e["id"].as_str().unwrap().contains("TAYLRoACH"))
+            .events()
+            .any(|e| matches!(e, Event::Device(d) if d.id.contains("TAYLRoACH")))
     );
     std::fs::remove_dir_all(out).ok();
 }
 
 const BATTERY: &str = "name = \"kill-test\"\nseed = 9\n[[protocol]]\nkind = \"open-loop-battery\"\nname = \"open-loop\"\nleg_hz = [0, 5, 10, 13.3]\ntrials = 10\n";
-
-fn trial_indices(events: &[Value]) -> Vec<u64> {
-    let mut t: Vec<u64> = events
-        .iter()
-        .filter(|e| e["event"] == "trial_done")
-        .map(|e| e["trial"].as_u64().unwrap())
-        .collect();
-    t.sort();
-    t
-}
 
 #[test]
 fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
@@ -127,7 +116,7 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
         assert!(Instant::now() < deadline, "the run never got going");
         if let Ok(mut entries) = std::fs::read_dir(&runs)
             && let Some(Ok(entry)) = entries.next()
-            && trial_indices(&journal(&entry.path())).len() >= 5
+            && trial_indices(&entry.path()).len() >= 5
         {
             break entry.path();
         }
@@ -135,7 +124,7 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
     };
     child.kill().unwrap();
     child.wait().unwrap();
-    let before = trial_indices(&journal(&dir));
+    let before = trial_indices(&dir);
     assert!(
         before.len() < 40,
         "killed mid-battery: {} trials done",
@@ -152,10 +141,10 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
         "{}",
         String::from_utf8_lossy(&resumed.stderr)
     );
-    let after = trial_indices(&journal(&dir));
+    let after = trial_indices(&dir);
     assert_eq!(
         after,
-        (0..40).collect::<Vec<u64>>(),
+        (0..40).collect::<Vec<usize>>(),
         "every trial once, none twice"
     );
 
@@ -211,8 +200,8 @@ fn ctrl_c_mid_trial_stops_the_robot_first() {
         if let Ok(mut entries) = std::fs::read_dir(&runs)
             && let Some(Ok(entry)) = entries.next()
             && journal(&entry.path())
-                .iter()
-                .any(|e| e["event"] == "device")
+                .events()
+                .any(|e| matches!(e, Event::Device(_)))
         {
             break;
         }
@@ -237,12 +226,23 @@ fn ctrl_c_mid_trial_stops_the_robot_first() {
         "{stderr}"
     );
     assert!(stderr.contains("rig run --resume"), "{stderr}");
-    let events = journal(&only_dir(&runs));
+    let dir = only_dir(&runs);
+    let events = journal(&dir);
     let stop = events
-        .iter()
-        .find(|e| e["event"] == "interrupted")
+        .events()
+        .find_map(|e| match e {
+            Event::Interrupted(i) => Some(i),
+            _ => None,
+        })
         .expect("the journal says so");
-    assert_eq!(stop["robot_stopped"], true);
-    assert_eq!(stop["motors_off"], true);
+    assert_eq!(stop.robot_stopped, Some(true));
+    assert_eq!(stop.motors_off, Some(true));
+    // The report of an interrupted run says so first.
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let opening: String = report.lines().take(3).collect::<Vec<_>>().join("\n");
+    assert!(
+        opening.contains("This run was INTERRUPTED and is incomplete"),
+        "{opening}"
+    );
     std::fs::remove_dir_all(out).ok();
 }

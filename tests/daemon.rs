@@ -5,94 +5,20 @@
 //! keeps serving; a daemon with a token refuses requests without it.
 
 mod common;
+use common::daemon::*;
 use common::*;
 
 use serde_json::{Value, json};
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
-
-struct Daemon {
-    child: Child,
-    url: String,
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn daemon(runs: &Path, extra: &[&str]) -> Daemon {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .args([
-            "daemon",
-            "--listen",
-            "127.0.0.1:0",
-            "--runs",
-            runs.to_str().unwrap(),
-        ])
-        .args(extra)
-        .current_dir(ROOT)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let url = line.trim().rsplit(' ').next().unwrap().to_string();
-    assert!(url.starts_with("http://127.0.0.1:"), "{line}");
-    Daemon { child, url }
-}
-
-fn agent() -> ureq::Agent {
-    ureq::Agent::config_builder()
-        .http_status_as_error(false)
-        .build()
-        .into()
-}
-
-fn get(url: &str) -> (u16, Value) {
-    let mut r = agent().get(url).call().unwrap();
-    let status = r.status().as_u16();
-    let text = r.body_mut().read_to_string().unwrap();
-    (
-        status,
-        serde_json::from_str(&text).unwrap_or(Value::String(text)),
-    )
-}
-
-fn post(url: &str, body: Value) -> (u16, Value) {
-    let mut r = agent()
-        .post(url)
-        .header("Content-Type", "application/json")
-        .send(body.to_string())
-        .unwrap();
-    let status = r.status().as_u16();
-    let text = r.body_mut().read_to_string().unwrap();
-    (
-        status,
-        serde_json::from_str(&text).unwrap_or(Value::String(text)),
-    )
-}
+use std::process::Command;
+use std::time::Duration;
 
 fn campaign(dir: &Path, name: &str, body: &str) -> String {
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, format!("name = \"{name}\"\n{body}")).unwrap();
     path.to_str().unwrap().to_string()
-}
-
-fn wait_for(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
-    let deadline = Instant::now() + limit;
-    while !done() {
-        assert!(Instant::now() < deadline, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 #[test]
@@ -150,16 +76,8 @@ fn three_campaigns_finish_in_order_and_serve_their_reports() {
     std::fs::remove_dir_all(dir).ok();
 }
 
-fn trials_done(run_dir: &Path) -> Vec<u64> {
-    let text = std::fs::read_to_string(run_dir.join("journal.jsonl")).unwrap_or_default();
-    let mut t: Vec<u64> = text
-        .lines()
-        .filter_map(|l| serde_json::from_str::<Value>(l).ok())
-        .filter(|e| e["event"] == "trial_done")
-        .map(|e| e["trial"].as_u64().unwrap())
-        .collect();
-    t.sort();
-    t
+fn trials_done(run_dir: &Path) -> Vec<usize> {
+    trial_indices(run_dir)
 }
 
 #[test]
@@ -203,7 +121,7 @@ fn a_killed_daemon_resumes_its_campaign_on_restart() {
     );
     assert_eq!(
         trials_done(&run_dir),
-        (0..40).collect::<Vec<u64>>(),
+        (0..40).collect::<Vec<usize>>(),
         "none lost, none twice"
     );
     let (_, job) = get(&format!("{}/campaigns/{id}", second.url));

@@ -6,6 +6,7 @@
 
 mod common;
 use common::*;
+use rig_campaign::record::Event;
 
 use rig_campaign::load_motor;
 use std::io::{BufRead, BufReader};
@@ -65,14 +66,7 @@ fn fit_recovers_the_twins_true_curve_within_three_percent() {
     let readings = std::fs::read_to_string(dir.join("tail-motor/dyno-readings.csv")).unwrap();
     assert_eq!(readings.lines().count(), 201);
     assert!(readings.lines().next().unwrap().contains("ramp_rate_rpm_s"));
-    let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
-    assert_eq!(
-        journal
-            .lines()
-            .filter(|l| l.contains("\"dyno_point\""))
-            .count(),
-        20
-    );
+    assert_eq!(journal(&dir).dyno_points("tail-motor").len(), 20);
     std::fs::remove_dir_all(out).ok();
 }
 
@@ -107,8 +101,11 @@ fn an_alarm_stops_the_sweep_keeps_the_readings_and_names_the_point() {
         (60..70).contains(&rows),
         "the readings before the alarm are kept: {rows}"
     );
-    let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
-    assert!(journal.contains("\"protocol_failed\""));
+    assert!(
+        journal(&dir)
+            .events()
+            .any(|e| matches!(e, Event::ProtocolFailed(_)))
+    );
     std::fs::remove_dir_all(out).ok();
 }
 
@@ -185,9 +182,11 @@ fn the_sweep_runs_through_a_pty_against_the_emulated_dyno() {
     assert!(stdout.contains("18 readings at 6 points"), "{stdout}");
     let dir = only_dir(&runs);
     let fitted = load_motor(&dir.join("tail-motor/fitted-motor.toml")).unwrap();
-    let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
     assert!(
-        journal.contains("DSP6001 twin"),
+        journal(&dir).sweeps_done()[0]
+            .device
+            .as_deref()
+            .is_some_and(|d| d.contains("DSP6001 twin")),
         "the device identifies itself in the journal"
     );
     let truth = load_motor(&Path::new(ROOT).join("fixtures/motors/didel-superslicks-7mm.toml"))

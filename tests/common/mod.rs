@@ -1,9 +1,12 @@
 //! Helpers the integration tests share: run the built binary from the
 //! repository's root, make a scratch folder, find a run's directory and read
-//! its journal. Each test binary uses some of them, hence the allow.
+//! its journal, and drive a daemon ([`daemon`]). Each test binary uses
+//! some of them, hence the allow.
 #![allow(dead_code)]
 
-use serde_json::Value;
+pub mod daemon;
+
+use rig_campaign::record::{Journal, RecordError};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -49,11 +52,22 @@ pub fn only_dir(out: &Path) -> PathBuf {
     dirs[0].clone()
 }
 
-/// A run's journal events (lines that do not parse are skipped).
-pub fn journal(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("journal.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
+/// A run's journal, read through the typed record (empty while the run
+/// has not written one; a damaged journal fails the test).
+pub fn journal(dir: &Path) -> Journal {
+    match Journal::read(dir) {
+        Ok(j) => j,
+        Err(RecordError::NotARun(_)) => Journal {
+            entries: Vec::new(),
+            torn: None,
+        },
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// The trial indices a run's journal holds, sorted.
+pub fn trial_indices(dir: &Path) -> Vec<usize> {
+    let mut t: Vec<usize> = journal(dir).trials().iter().map(|t| t.trial).collect();
+    t.sort();
+    t
 }

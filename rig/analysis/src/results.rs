@@ -64,7 +64,16 @@ pub fn load_results(path: &Path) -> Result<Vec<TrialRow>, String> {
             .position(|h| h == name)
             .ok_or_else(|| format!("{}: no column {name:?}", path.display()))
     };
-    let [protocol, kind, trial, leg_hz, command_deg, result, unit, hit_stop] = [
+    let [
+        protocol,
+        kind,
+        trial,
+        leg_hz,
+        command_deg,
+        result,
+        unit,
+        hit_stop,
+    ] = [
         "protocol",
         "kind",
         "trial",

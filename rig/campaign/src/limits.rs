@@ -19,7 +19,11 @@ pub struct Breach {
 
 impl std::fmt::Display for Breach {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} at {}: {}", self.protocol, self.condition, self.message)
+        write!(
+            f,
+            "{} at {}: {}",
+            self.protocol, self.condition, self.message
+        )
     }
 }
 
@@ -48,7 +52,10 @@ pub fn breaches(campaign: &Campaign, journal: &Journal) -> Vec<Breach> {
                 .iter()
                 .filter(|t| {
                     t.protocol == protocol.name
-                        && t.command_deg.unwrap_or(f64::NAN).total_cmp(&command).is_eq()
+                        && t.command_deg
+                            .unwrap_or(f64::NAN)
+                            .total_cmp(&command)
+                            .is_eq()
                 })
                 .map(|t| t.result.unwrap_or(f64::NAN))
                 .collect();

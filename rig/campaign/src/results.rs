@@ -63,7 +63,11 @@ pub const RESULTS_COLUMNS: &[(&str, &str, &str)] = &[
         "the protocol's kind: free-fall, tail-step, open-loop-battery, closed-loop-battery, slope-friction",
     ),
     ("trial", "", "the trial's index in its protocol, from 0"),
-    ("leg_hz", "Hz", "leg frequency set, where the protocol sets one"),
+    (
+        "leg_hz",
+        "Hz",
+        "leg frequency set, where the protocol sets one",
+    ),
     (
         "command_deg",
         "deg",

@@ -183,8 +183,8 @@ pub(crate) fn store_error(dir: &std::path::Path) -> impl Fn(std::io::Error) -> R
     }
 }
 
-pub use crate::resume::{RecordedRun, load_run};
 pub use crate::results::results_csv;
+pub use crate::resume::{RecordedRun, load_run};
 pub use crate::sweep_run::{readings_csv, readings_file};
 
 /// What the journal says is already done, for `--resume`.
@@ -317,6 +317,12 @@ fn reopen(
         dir: dir.to_path_buf(),
         message,
     };
+    if journal.standing() == Standing::Finished {
+        return Err(refuse(
+            "the run finished: there is nothing to resume (rig report DIR writes its report again)"
+                .into(),
+        ));
+    }
     inputs::verify(dir, &start.inputs).map_err(refuse)?;
     for (role, text) in [("campaign", &campaign.text), ("station", &station.text)] {
         let recorded = start.inputs.iter().find(|i| i.role == role);
@@ -346,13 +352,10 @@ pub async fn run_campaign(
             let seed = options.seed.unwrap_or(campaign.seed);
             let snap = snapshot(campaign, station, options.claims.as_deref())
                 .map_err(RunError::Station)?;
-            let mut store =
-                RunStore::create(&options.out_root, &campaign.name, SystemTime::now())?;
+            let mut store = RunStore::create(&options.out_root, &campaign.name, SystemTime::now())?;
             let dir = store.dir().to_path_buf();
             for (file, bytes) in &snap.files {
-                store
-                    .write_atomic(file, bytes)
-                    .map_err(store_error(&dir))?;
+                store.write_atomic(file, bytes).map_err(store_error(&dir))?;
             }
             if station.virtual_time() {
                 store.arm_crash_from_env();

@@ -8,10 +8,10 @@ use crate::record::{DynoPoint, DynoReading, Event, Interrupted, ProtocolDone, Pr
 use crate::runner::{Context, ProtocolResult, RunError, cancelled, store_error};
 use crate::station::{DynoLocation, Station};
 use crate::store::RunStore;
-use rig_wire::magtrol::Direction;
 use rig_devices::transport::{BoxedStream, open_serial};
 use rig_devices::{Dsp6001, Dynamometer, DynoLink};
 use rig_emulator::{DynoTwin, DynoTwinConfig, serve_dyno};
+use rig_wire::magtrol::Direction;
 use std::sync::{Arc, Mutex};
 
 /// Connect the station's dynamometer.

@@ -12,9 +12,9 @@ use rig_analysis::predict::{ModelFigures, model_figures, open_loop};
 use rig_analysis::stats::{describe, student_t};
 use rig_campaign::plan::ProtocolSpec;
 use rig_campaign::protocols::batteries::BatteryKind;
+use rig_campaign::record::{Journal, Standing, TrialDone};
 use rig_campaign::store::write_atomic;
 use rig_model::RobotParams;
-use rig_campaign::record::{Journal, Standing, TrialDone};
 use std::path::Path;
 
 /// One closed-loop trial as the report needs it.
@@ -161,8 +161,9 @@ fn planned_of_campaign(dir: &Path) -> Planned {
     }
 }
 
-/// A paragraph from a robot file's `[calibration]` table, if it has one.
-fn calibration_note(robot_file: &Path) -> Option<String> {
+/// A paragraph from a robot file's `[calibration]` table, if it has one;
+/// the file is named as `shown`.
+fn calibration_note(robot_file: &Path, shown: &Path) -> Option<String> {
     let text = std::fs::read_to_string(robot_file).ok()?;
     let doc: toml::Table = toml::from_str(&text).ok()?;
     let cal = doc.get("calibration")?.as_table()?;
@@ -197,7 +198,7 @@ fn calibration_note(robot_file: &Path) -> Option<String> {
         .unwrap_or_default();
     let mut note = format!(
         "The robot file ({}) was calibrated by `rig calibrate` on {}: {}. At the fit: {}.",
-        robot_file.display(),
+        shown.display(),
         strings("sources").join("; "),
         fitted.join(", "),
         strings("targets").join("; ")
@@ -216,8 +217,18 @@ impl Lab {
         let robot = rig_campaign::load_station(&dir.join(rig_campaign::record::inputs::STATION))
             .ok()
             .and_then(|s| s.robot.map(|r| r.robot));
-        let calibration_note = robot.as_ref().and_then(|r| calibration_note(&r.source));
-        let robot_file = robot.as_ref().map(|r| r.source.clone());
+        // Named as the run keeps it, so the text is the same wherever the
+        // run directory is.
+        let robot_file = robot.as_ref().map(|r| {
+            r.source
+                .strip_prefix(dir)
+                .unwrap_or(&r.source)
+                .to_path_buf()
+        });
+        let calibration_note = robot
+            .as_ref()
+            .zip(robot_file.as_ref())
+            .and_then(|(r, shown)| calibration_note(&r.source, shown));
         let mut params = robot.map(|r| r.params);
         if let (Some(p), Some(curve)) = (params.as_mut(), fitted_motor(dir, &journal)) {
             p.motor = curve;
@@ -353,7 +364,11 @@ pub(crate) fn standing_notice(journal: &Journal, dir: &Path) -> Option<String> {
 }
 
 /// Write the report of the run in `dir`.
-pub fn write_report(dir: &Path, journal: Journal, claims: &[Claim]) -> Result<Vec<Artifact>, ReportError> {
+pub fn write_report(
+    dir: &Path,
+    journal: Journal,
+    claims: &[Claim],
+) -> Result<Vec<Artifact>, ReportError> {
     let start = journal
         .started()
         .cloned()

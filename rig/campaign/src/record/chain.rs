@@ -89,11 +89,25 @@ pub enum LineFault {
 impl std::fmt::Display for LineFault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            LineFault::Unreadable(e) => write!(f, "not a journal entry of schema {SCHEMA_VERSION} ({e})"),
-            LineFault::Checksum => write!(f, "its checksum does not match its text: the line was changed after it was written"),
-            LineFault::Chain => write!(f, "it does not follow the line before (prev is not that line's sum): a line was removed, added or reordered"),
-            LineFault::Sequence(seq) => write!(f, "it says it is line {seq}: a line was removed or added before it"),
-            LineFault::Version(v) => write!(f, "it is of schema version {v}, and this rig reads version {SCHEMA_VERSION}"),
+            LineFault::Unreadable(e) => {
+                write!(f, "not a journal entry of schema {SCHEMA_VERSION} ({e})")
+            }
+            LineFault::Checksum => write!(
+                f,
+                "its checksum does not match its text: the line was changed after it was written"
+            ),
+            LineFault::Chain => write!(
+                f,
+                "it does not follow the line before (prev is not that line's sum): a line was removed, added or reordered"
+            ),
+            LineFault::Sequence(seq) => write!(
+                f,
+                "it says it is line {seq}: a line was removed or added before it"
+            ),
+            LineFault::Version(v) => write!(
+                f,
+                "it is of schema version {v}, and this rig reads version {SCHEMA_VERSION}"
+            ),
         }
     }
 }

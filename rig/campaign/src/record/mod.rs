@@ -173,7 +173,10 @@ impl Journal {
 
     /// Finished trials of one kind, in journal order.
     pub fn trials_of(&self, kind: &str) -> Vec<&TrialDone> {
-        self.trials().into_iter().filter(|t| t.kind == kind).collect()
+        self.trials()
+            .into_iter()
+            .filter(|t| t.kind == kind)
+            .collect()
     }
 
     /// Whether `protocol` ran to its end.
@@ -292,4 +295,51 @@ impl Journal {
 pub fn journal_schema() -> String {
     let schema = schemars::schema_for!(Entry);
     serde_json::to_string_pretty(&schema).expect("schema serialises") + "\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed schema is what the types generate; set
+    /// `RIG_UPDATE_SCHEMA=1` to write it anew after changing an event.
+    #[test]
+    fn the_committed_json_schema_matches_the_types() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../schema/journal.schema.json");
+        let generated = journal_schema();
+        if std::env::var_os("RIG_UPDATE_SCHEMA").is_some() {
+            std::fs::write(&path, &generated).unwrap();
+        }
+        let committed = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            committed == generated,
+            "{} is not what the event types generate: run RIG_UPDATE_SCHEMA=1 cargo test -p rig-campaign the_committed_json_schema, and commit it",
+            path.display()
+        );
+    }
+
+    #[test]
+    fn a_torn_last_line_is_set_aside_and_damage_elsewhere_names_its_line() {
+        use chain::encode;
+        let fail = |e: &str| Event::RunFailed(RunFailed { error: e.into() });
+        let (a, sa) = encode(1, "t", "", &fail("a"));
+        let (b, sb) = encode(2, "t", &sa, &fail("b"));
+        let (c, _) = encode(3, "t", &sb, &fail("c"));
+        let path = Path::new("journal.jsonl");
+        let torn = format!("{a}{b}{}", &c[..c.len() / 2]);
+        let j = Journal::parse(path, torn.as_bytes()).unwrap();
+        assert_eq!(j.entries.len(), 2);
+        let t = j.torn.unwrap();
+        assert_eq!((t.line, t.good_len), (3, (a.len() + b.len()) as u64));
+        let damaged = format!("{a}{}{c}", b.replace("\"b\"", "\"B\""));
+        let e = Journal::parse(path, damaged.as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2 is damaged: its checksum"), "{e}");
+        let dropped = format!("{a}{c}");
+        let e = Journal::parse(path, dropped.as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2 is damaged"), "{e}");
+    }
 }
