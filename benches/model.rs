@@ -47,7 +47,7 @@ fn main() {
         let switch_every = (0.05 / DEFAULT_STEP) as u64;
         let steps = (ground_run_s / DEFAULT_STEP) as u64;
         for i in 0..steps {
-            let effort = if (i / switch_every) % 2 == 0 {
+            let effort = if (i / switch_every).is_multiple_of(2) {
                 1.0
             } else {
                 -1.0

@@ -14,7 +14,11 @@ const REFERENCE: &str = "reports/paper-emulated";
 
 /// The report's files, relative to the run directory.
 fn report_files(dir: &Path) -> Vec<String> {
-    let mut files = vec!["report.md".to_string(), "report.html".to_string()];
+    let mut files = vec![
+        "report.md".to_string(),
+        "report.html".to_string(),
+        "data-dictionary.csv".to_string(),
+    ];
     for sub in ["figures", "tables"] {
         let mut names: Vec<String> = std::fs::read_dir(dir.join(sub))
             .map(|d| {
@@ -26,6 +30,12 @@ fn report_files(dir: &Path) -> Vec<String> {
         files.extend(names);
     }
     files
+}
+
+/// The report names the commit that built the rig; the reference, kept
+/// across commits, names it `<commit>`.
+fn masked(text: &str) -> String {
+    text.replace(rig_campaign::runner::RIG_COMMIT, "<commit>")
 }
 
 #[test]
@@ -48,7 +58,7 @@ fn the_paper_report_regenerates_exactly() {
         for f in &files {
             let to = reference.join(f);
             std::fs::create_dir_all(to.parent().unwrap()).unwrap();
-            std::fs::copy(dir.join(f), to).unwrap();
+            std::fs::write(to, masked(&std::fs::read_to_string(dir.join(f)).unwrap())).unwrap();
         }
     }
     assert_eq!(
@@ -57,14 +67,14 @@ fn the_paper_report_regenerates_exactly() {
         "the same files as {REFERENCE}"
     );
     for f in &files {
-        let now = std::fs::read_to_string(dir.join(f)).unwrap();
+        let now = masked(&std::fs::read_to_string(dir.join(f)).unwrap());
         let then = std::fs::read_to_string(reference.join(f)).unwrap();
         assert!(
             now == then,
             "{f} differs from {REFERENCE}/{f}: a change moved a number (RIG_UPDATE_REPORTS=1 rewrites the reference)"
         );
     }
-    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let md = masked(&std::fs::read_to_string(dir.join("report.md")).unwrap());
     insta::assert_snapshot!("paper_report_md", md);
     let summary: String = stdout
         .lines()

@@ -60,9 +60,9 @@ pub fn breaches(campaign: &Campaign, journal: &Journal) -> Vec<Breach> {
                 .map(|t| t.result.unwrap_or(f64::NAN))
                 .collect();
             let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-            // A trial without a number is outside any limit (NaN > limit is
-            // false, so it is caught here, not let through).
-            if !(rms <= limit) {
+            // A trial without a number is outside any limit: a NaN RMS is
+            // caught here, not let through.
+            if rms.is_nan() || rms > limit {
                 out.push(Breach {
                     protocol: protocol.name.clone(),
                     condition: format!("{command}°"),

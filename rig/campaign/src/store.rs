@@ -285,15 +285,10 @@ impl RunStore {
             self.journal.sync_data()?;
             std::process::abort();
         }
-        if let Err(e) = self
-            .journal
-            .write_all(line.as_bytes())
-            .and_then(|()| self.journal.sync_data())
-        {
-            // Whatever part of the line reached the disk is a torn line;
-            // the next open sets it aside.
-            return Err(e);
-        }
+        // On an error, whatever part of the line reached the disk is a torn
+        // line, which the next open sets aside.
+        self.journal.write_all(line.as_bytes())?;
+        self.journal.sync_data()?;
         self.seq += 1;
         self.prev = sum;
         self.written_here += 1;

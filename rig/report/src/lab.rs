@@ -93,6 +93,18 @@ pub(crate) struct Out {
 }
 
 impl Out {
+    /// Add a data table to `tables/`, its columns as `columns` define them.
+    pub(crate) fn table(
+        &mut self,
+        file: &str,
+        columns: &[crate::tables::Column],
+        rows: Vec<Vec<String>>,
+    ) {
+        let head: Vec<String> = columns.iter().map(|c| c.0.to_string()).collect();
+        self.tables
+            .push((file.to_string(), crate::doc::csv(&head, &rows)));
+    }
+
     /// Add a figure, to the page and to `figures/`.
     pub(crate) fn figure(&mut self, file: &str, plot: Plot, caption: &str) {
         let svg = plot.render();
@@ -374,6 +386,10 @@ pub fn write_report(
         .cloned()
         .ok_or_else(|| ReportError::NotARun(dir.to_path_buf()))?;
     let notice = standing_notice(&journal, dir);
+    let layout = rig_campaign::load_station(&dir.join(rig_campaign::record::inputs::STATION))
+        .ok()
+        .and_then(|s| s.robot.map(|r| r.layout));
+    let dictionary = crate::tables::dictionary(&journal, layout.as_ref());
     let lab = Lab::gather(dir, journal, claims);
     let mut blocks = vec![Block::Heading(1, format!("Lab report: {}", start.campaign))];
     if let Some(n) = &notice {
@@ -430,6 +446,7 @@ pub fn write_report(
     for (file, text) in &tables {
         write(&format!("tables/{file}"), text)?;
     }
+    write("data-dictionary.csv", &dictionary)?;
     let md = write("report.md", &markdown(&blocks))?;
     let page = write("report.html", &html("rig lab report", &blocks))?;
     written.push(Artifact {

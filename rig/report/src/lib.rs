@@ -15,6 +15,7 @@ pub mod paper;
 mod sections;
 pub mod stability;
 pub mod svg;
+mod tables;
 mod verdicts;
 
 use rig_campaign::record::Journal;

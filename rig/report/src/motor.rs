@@ -46,14 +46,13 @@ pub fn motor_toml(name: &str, fit: &MotorFit, sweep: &Sweep, source: &str, devic
 
 /// The Fig. 5 data: measured points and the fitted curve at their speeds.
 pub fn torque_speed_csv(fit: &MotorFit, sweep: &Sweep) -> String {
-    let mut s = String::from(
-        "point,mode,speed_rpm,torque_mNm,torque_sd_mNm,readings,fitted_torque_mNm,residual_mNm\n",
-    );
+    let head: Vec<&str> = crate::tables::TORQUE_SPEED.iter().map(|c| c.0).collect();
+    let mut s = head.join(",") + "\n";
     for (p, r) in sweep.points.iter().zip(&fit.residuals) {
         let fitted = fit.curve.torque(p.speed_rpm * RPM, 1.0);
         let _ = writeln!(
             s,
-            "{},{},{:.1},{:.6},{:.6},{},{:.6},{:.6}",
+            "{},{},{},{},{},{},{},{}",
             p.point,
             p.mode,
             p.speed_rpm,

@@ -3,9 +3,10 @@
 //! the closed-loop battery (Table I, Fig. 13), the tail step, and the
 //! model's section III numbers. `lab` gathers the data and calls them.
 
-use crate::doc::{Block, csv};
+use crate::doc::Block;
 use crate::lab::{Lab, Out, f, fitted_motor};
 use crate::svg::{Plot, Series, Style};
+use crate::tables;
 use rig_analysis::stats::{describe, holm, rms};
 use std::path::Path;
 
@@ -107,8 +108,23 @@ pub(crate) fn friction(lab: &Lab, out: &mut Out) {
                 ]
             })
             .collect();
-        out.tables
-            .push(("slope-friction.csv".into(), csv(&head, &rows)));
+        let data: Vec<Vec<String>> = lab
+            .slope
+            .keys
+            .iter()
+            .zip(&lab.slope.values)
+            .map(|(hz, v)| {
+                let d = describe(v);
+                vec![
+                    hz.to_string(),
+                    d.n.to_string(),
+                    d.mean.to_string(),
+                    d.sd.to_string(),
+                    d.mean.atan().to_degrees().to_string(),
+                ]
+            })
+            .collect();
+        out.table("slope-friction.csv", tables::SLOPE_FRICTION, data);
         out.blocks.push(Block::Table(head, rows));
     }
     if let Some(m) = &lab.model {
@@ -212,7 +228,28 @@ pub(crate) fn open_loop(lab: &Lab, out: &mut Out) {
                 ]
             })
             .collect();
-        out.tables.push(("open-loop.csv".into(), csv(&head, &rows)));
+        let number = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+        let data: Vec<Vec<String>> = lab
+            .open
+            .keys
+            .iter()
+            .zip(&lab.open.values)
+            .map(|(hz, v)| {
+                let d = describe(v);
+                let p = lab.predictions.iter().find(|p| p.0 == *hz);
+                vec![
+                    hz.to_string(),
+                    d.n.to_string(),
+                    d.mean.to_string(),
+                    d.sd.to_string(),
+                    d.se.to_string(),
+                    d.ci95.to_string(),
+                    number(p.map(|p| p.1)),
+                    number(p.map(|p| p.2)),
+                ]
+            })
+            .collect();
+        out.table("open-loop.csv", tables::OPEN_LOOP, data);
         out.blocks.push(Block::Table(head, rows));
         let measured = lab
             .open
@@ -283,7 +320,21 @@ pub(crate) fn open_loop(lab: &Lab, out: &mut Out) {
             })
             .collect();
         out.blocks.push(Block::Para("Student's two-sample t-tests (pooled variance) between leg frequencies: two-sided p-values; * p < 0.05, ** also after Holm's correction for all pairs.".into()));
-        out.tables.push(("ttest.csv".into(), csv(&head, &rows)));
+        let data: Vec<Vec<String>> = pairs
+            .iter()
+            .zip(&adjusted)
+            .map(|(&(i, j, p), &holm_p)| {
+                vec![
+                    hz[i].to_string(),
+                    hz[j].to_string(),
+                    p.to_string(),
+                    holm_p.to_string(),
+                    (p < 0.05).to_string(),
+                    (holm_p < 0.05).to_string(),
+                ]
+            })
+            .collect();
+        out.table("ttest.csv", tables::TTEST, data);
         out.blocks.push(Block::Table(head, rows));
     }
 }
@@ -335,7 +386,34 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
                 ]
             })
             .collect();
-        out.tables.push(("table1.csv".into(), csv(&head, &rows)));
+        let data: Vec<Vec<String>> = lab
+            .closed
+            .keys
+            .iter()
+            .zip(&lab.closed.values)
+            .map(|(c, v)| {
+                let d = describe(v);
+                let hits = trials
+                    .iter()
+                    .filter(|e| e.command_deg == Some(*c) && e.hit_stop == Some(true))
+                    .count();
+                let paper = lab
+                    .claims
+                    .iter()
+                    .find(|k| k.id == format!("table1-{c:.0}"))
+                    .map_or(String::new(), |k| k.value.to_string());
+                vec![
+                    c.to_string(),
+                    d.n.to_string(),
+                    rms(v).to_string(),
+                    d.mean.to_string(),
+                    d.sd.to_string(),
+                    hits.to_string(),
+                    paper,
+                ]
+            })
+            .collect();
+        out.table("table1.csv", tables::TABLE1, data);
         out.blocks.push(Block::Table(head, rows));
         let turned = |hit: bool| -> Vec<(f64, f64, f64)> {
             trials

@@ -233,26 +233,10 @@ pub(crate) fn blocks(lab: &Lab, judged: &[Judged]) -> (Vec<Block>, String) {
     if let Some(note) = &lab.calibration_note {
         blocks.push(Block::Para(note.clone()));
     }
-    let csv_head: Vec<String> = [
-        "claim_id",
-        "source",
-        "role",
-        "kind",
-        "rule",
-        "unit",
-        "paper_value",
-        "margin",
-        "run_value",
-        "run_low_95",
-        "run_high_95",
-        "gap",
-        "gap_low_95",
-        "gap_high_95",
-        "verdict",
-        "reason",
-    ]
-    .map(String::from)
-    .to_vec();
+    let csv_head: Vec<String> = crate::tables::PAPER_COMPARISON
+        .iter()
+        .map(|c| c.0.to_string())
+        .collect();
     let full = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
     let rows: Vec<Vec<String>> = judged
         .iter()

@@ -90,6 +90,8 @@ pub struct Field {
     pub scale: f64,
     /// Unit of the physical value ("" for counts).
     pub unit: String,
+    /// What the field holds, from the descriptor.
+    pub note: String,
 }
 
 /// A telemetry layout.
@@ -156,7 +158,6 @@ struct RawField {
     #[serde(default)]
     unit: String,
     #[serde(default)]
-    #[allow(dead_code)]
     note: String,
 }
 
@@ -214,6 +215,7 @@ impl Layout {
                 kind: f.kind,
                 scale,
                 unit: f.unit.clone(),
+                note: f.note.clone(),
             });
         }
         let find = |key: &str, wanted: &toml::Spanned<String>| {
