@@ -36,17 +36,14 @@ fn main() {
             .unwrap()
             .unwrap()
             .path();
-        let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
-        trials = journal
-            .lines()
-            .filter(|l| l.contains("\"trial_done\""))
-            .count();
+        let journal = rig_campaign::record::Journal::read(&dir).unwrap();
+        trials = journal.trials().len();
         robot_s = journal
-            .lines()
-            .filter(|l| l.contains("\"run_finished\""))
-            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-            .filter_map(|v| v["elapsed_s"].as_f64())
-            .next()
+            .events()
+            .find_map(|e| match e {
+                rig_campaign::record::Event::RunFinished(f) => Some(f.elapsed_s),
+                _ => None,
+            })
             .unwrap_or(0.0);
     }
     walls.sort_by(f64::total_cmp);

@@ -410,6 +410,7 @@ pub async fn run_campaign(
         done,
         identified: false,
     };
+    let started = tokio::time::Instant::now();
     let mut results = Vec::new();
     for (position, protocol) in campaign.protocols.iter().enumerate() {
         match run_protocol(&mut cx, position, protocol).await {
@@ -429,6 +430,7 @@ pub async fn run_campaign(
     write_results(cx.store, campaign)?;
     cx.record(Event::RunFinished(RunFinished {
         protocols: results.len(),
+        elapsed_s: started.elapsed().as_secs_f64(),
     }))?;
     let journal = Journal::read(&dir)?;
     debug_assert_eq!(journal.standing(), Standing::Finished);

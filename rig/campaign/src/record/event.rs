@@ -335,4 +335,7 @@ pub struct RunFailed {
 pub struct RunFinished {
     /// Protocols run.
     pub protocols: usize,
+    /// Seconds the run's clock advanced in the process that finished it
+    /// (robot time on a virtual-time station; since its resume, if resumed).
+    pub elapsed_s: f64,
 }
