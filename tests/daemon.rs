@@ -281,3 +281,72 @@ fn clients_say_clearly_when_no_daemon_is_there() {
         "{err}"
     );
 }
+
+#[test]
+fn a_daemon_with_a_closed_stderr_still_stops_the_robot_on_sigterm() {
+    let dir = scratch("closed-stderr");
+    let runs = dir.join("runs");
+    let station = dir.join("wall.toml");
+    std::fs::write(
+        &station,
+        format!("name = \"wall\"\nclock = \"wall\"\n[robot]\nkind = \"emulated\"\nrobot = \"{ROOT}/fixtures/robots/taylroach.toml\"\n"),
+    )
+    .unwrap();
+    let file = campaign(
+        &dir,
+        "turn",
+        "[[protocol]]\nkind = \"closed-loop-battery\"\ncommands_deg = [30]\ntrials = 1\nrun_s = 3.0\n",
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["daemon", "--listen", "127.0.0.1:0", "--runs"])
+        .arg(&runs)
+        .args(["--allow", dir.to_str().unwrap()])
+        .current_dir(ROOT)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Nobody reads its standard error from the start.
+    drop(child.stderr.take());
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let url = line.trim().rsplit(' ').next().unwrap().to_string();
+    let (status, job) = post(
+        &format!("{url}/campaigns"),
+        json!({"campaign": file, "station": station}),
+    );
+    assert_eq!(status, 201, "{job}");
+    let id = job["id"].as_str().unwrap().to_string();
+    let mut run_dir = PathBuf::new();
+    wait_for("the trial to start", Duration::from_secs(30), || {
+        let (_, job) = get(&format!("{url}/campaigns/{id}"));
+        match job["run_dir"].as_str() {
+            Some(d) => {
+                run_dir = PathBuf::from(d);
+                journal(&run_dir)
+                    .events()
+                    .any(|e| matches!(e, rig_campaign::record::Event::Device(_)))
+            }
+            None => false,
+        }
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    child.wait().unwrap();
+    let stop = journal(&run_dir).events().find_map(|e| match e {
+        rig_campaign::record::Event::Interrupted(i) => Some(i.clone()),
+        _ => None,
+    });
+    let stop = stop.expect("the daemon stopped the run safely, and journaled it");
+    assert_eq!(stop.robot_stopped, Some(true));
+    assert_eq!(stop.motors_off, Some(true));
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -281,6 +281,18 @@ fn a_second_writer_is_refused_while_the_first_holds_the_run() {
     let (code, _, stderr) = rig(&["report", dir.to_str().unwrap()]);
     assert_eq!(code, 2, "a report waits for the writer too: {stderr}");
     drop(held);
+    // A report in between leaves the dead writer's lock for the resume to
+    // take over and journal.
+    let crashed = crashed_run(&out.join("reported"), 10, false);
+    let (code, _, stderr) = rig(&["report", crashed.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = resume(&crashed);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        journal(&crashed)
+            .events()
+            .any(|e| matches!(e, Event::StaleLockTakenOver(_)))
+    );
     let (code, _, stderr) = resume(&dir);
     assert_eq!(code, 0, "{stderr}");
     // A finished run has nothing to resume.
@@ -311,6 +323,32 @@ fn a_damaged_journal_line_is_refused_naming_the_line() {
     let (code, _, stderr) = rig(&["report", whole.to_str().unwrap()]);
     assert_eq!(code, 2);
     assert!(stderr.contains("line 10 is damaged"), "{stderr}");
+    // Lines cut from the end: the lock file's tip says how far it went.
+    let whole = whole_run(&out.join("whole-2"));
+    let path = whole.join("journal.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let n = lines.len();
+    std::fs::write(&path, lines[..n - 2].join("\n") + "\n").unwrap();
+    let (code, _, stderr) = rig(&["report", whole.to_str().unwrap()]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "the journal ends at line {}, but line {n} was written",
+            n - 2
+        )),
+        "{stderr}"
+    );
+    // The last line edited and its newline taken away is no torn line.
+    let edited = lines[n - 1].replacen("\"protocols\":6", "\"protocols\":7", 1);
+    assert_ne!(edited, lines[n - 1]);
+    std::fs::write(&path, lines[..n - 1].join("\n") + "\n" + &edited).unwrap();
+    let (code, _, stderr) = rig(&["report", whole.to_str().unwrap()]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!("line {n} is damaged: its checksum")),
+        "{stderr}"
+    );
     // And a resume refuses a damaged journal the same way.
     let crashed = crashed_run(&out.join("crashed"), 20, false);
     let path = crashed.join("journal.jsonl");

@@ -4,6 +4,7 @@
 //! the emulated station the twin plays the operator's part.
 
 use std::future::Future;
+use std::io::Write;
 use tokio::io::{AsyncBufReadExt, BufReader};
 
 /// Someone who can act on the bench and answer questions.
@@ -48,13 +49,15 @@ impl Console {
 
 impl Operator for Console {
     async fn instruct(&mut self, action: &str) -> std::io::Result<()> {
-        eprintln!("\n>> {action}\n   press Enter when done");
+        // A prompt nobody can see is an error the trial reports (and the
+        // robot is stopped), never a panic.
+        writeln!(std::io::stderr(), "\n>> {action}\n   press Enter when done")?;
         self.line().await.map(|_| ())
     }
 
     async fn ask(&mut self, question: &str, choices: &[&str]) -> std::io::Result<String> {
         loop {
-            eprintln!("\n>> {question} [{}]", choices.join("/"));
+            writeln!(std::io::stderr(), "\n>> {question} [{}]", choices.join("/"))?;
             let answer = self.line().await?.to_ascii_lowercase();
             if let Some(c) = choices
                 .iter()
@@ -62,10 +65,11 @@ impl Operator for Console {
             {
                 return Ok((*c).to_string());
             }
-            eprintln!(
+            writeln!(
+                std::io::stderr(),
                 "   {answer:?} is not an answer: type one of {}",
                 choices.join(", ")
-            );
+            )?;
         }
     }
 }

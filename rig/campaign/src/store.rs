@@ -31,6 +31,11 @@ pub struct RunStore {
     lock: RunLock,
     crash: Option<(u64, bool)>,
     written_here: u64,
+    /// The journal's length after its last whole line.
+    good_len: u64,
+    /// Set when a failed append could not be cut back: nothing more is
+    /// appended, so the damage stays a torn last line.
+    poisoned: bool,
 }
 
 /// A run directory that cannot be written.
@@ -205,6 +210,8 @@ impl RunStore {
             lock,
             crash: None,
             written_here: 0,
+            good_len: 0,
+            poisoned: false,
         })
     }
 
@@ -231,7 +238,21 @@ impl RunStore {
             f.set_len(t.good_len).map_err(io_at(&path))?;
             f.sync_all().map_err(io_at(&path))?;
         }
+        if torn.is_none() && !journal.entries.is_empty() {
+            // A whole last line whose newline was lost gets it back before
+            // anything is appended after it.
+            let bytes = std::fs::read(&path).map_err(io_at(&path))?;
+            if bytes.last() != Some(&b'\n') {
+                let mut f = OpenOptions::new()
+                    .append(true)
+                    .open(&path)
+                    .map_err(io_at(&path))?;
+                f.write_all(b"\n").map_err(io_at(&path))?;
+                f.sync_all().map_err(io_at(&path))?;
+            }
+        }
         let last = journal.entries.last();
+        let good_len = std::fs::metadata(&path).map_err(io_at(&path))?.len();
         let mut store = RunStore {
             dir: dir.to_path_buf(),
             journal: open_journal(&path)?,
@@ -240,6 +261,8 @@ impl RunStore {
             lock,
             crash: None,
             written_here: 0,
+            good_len,
+            poisoned: false,
         };
         if let Some(t) = torn {
             let event = Event::TornLineSetAside(TornLine {
@@ -269,8 +292,16 @@ impl RunStore {
         &self.dir
     }
 
-    /// Append one event to the journal and wait until it is on disk.
+    /// Append one event to the journal and wait until it is on disk. A
+    /// failed append is cut back to the last whole line (so a later append
+    /// cannot glue onto half a line); if even that fails, the journal takes
+    /// no more lines and the next open sets the torn one aside.
     pub fn record(&mut self, event: Event) -> std::io::Result<()> {
+        if self.poisoned {
+            return Err(std::io::Error::other(
+                "the journal's last append failed and could not be undone; resume the run to go on",
+            ));
+        }
         let (line, sum) = encode(
             self.seq + 1,
             &utc_iso(SystemTime::now()),
@@ -285,10 +316,20 @@ impl RunStore {
             self.journal.sync_data()?;
             std::process::abort();
         }
-        // On an error, whatever part of the line reached the disk is a torn
-        // line, which the next open sets aside.
-        self.journal.write_all(line.as_bytes())?;
-        self.journal.sync_data()?;
+        let appended = self
+            .journal
+            .write_all(line.as_bytes())
+            .and_then(|()| self.journal.sync_data());
+        if let Err(e) = appended {
+            let undone = self
+                .journal
+                .set_len(self.good_len)
+                .and_then(|()| self.journal.sync_data());
+            self.poisoned = undone.is_err();
+            return Err(e);
+        }
+        self.good_len += line.len() as u64;
+        self.lock.note_tip(self.seq + 1, &sum);
         self.seq += 1;
         self.prev = sum;
         self.written_here += 1;

@@ -172,13 +172,20 @@ pub(crate) async fn run_sweep(
     let journaled = readings.clone();
     let mut written = 0usize;
     let mut journal_error = None;
+    // A journal that cannot be written stops the sweep at once: driving the
+    // dynamometer on with nothing recorded helps nobody.
+    let record_failed = Arc::new(tokio::sync::Notify::new());
+    let stop_sweep = record_failed.clone();
     let store = &mut *cx.store;
     let observer = &mut *cx.observer;
     let mut on_point = |i: usize, total: usize, what: &str| {
         observer.step(&name, i, total, what);
         let all = journaled.lock().expect("readings");
-        if let Err(e) = journal_readings(store, &name, &all[written..]) {
-            journal_error.get_or_insert(e);
+        if journal_error.is_none()
+            && let Err(e) = journal_readings(store, &name, &all[written..])
+        {
+            journal_error = Some(e);
+            stop_sweep.notify_one();
         }
         written = all.len();
     };
@@ -186,7 +193,13 @@ pub(crate) async fn run_sweep(
     let result = tokio::select! {
         biased;
         _ = cancelled(&mut cancel) => None,
+        _ = record_failed.notified() => None,
         r = dyno_sweep::run(&mut dyno, sweep, &mut on_point, &mut on_reading) => Some(r),
+    };
+    // The hardware is made safe before anything else can fail.
+    let released = match result {
+        None => Some(dyno.release().await.is_ok()),
+        Some(_) => None,
     };
     if let Some(e) = journal_error {
         return Err(store_error(&dir)(e));
@@ -196,7 +209,7 @@ pub(crate) async fn run_sweep(
     let file = readings_file(&sweep.name);
     cx.write_data(&file, &readings_csv(sweep, &taken))?;
     let Some(result) = result else {
-        let released = dyno.release().await.is_ok();
+        let released = released.unwrap_or(false);
         let safety = if released {
             "released the dynamometer brake"
         } else {

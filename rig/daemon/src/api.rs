@@ -20,6 +20,7 @@ use rig_campaign::{load_campaign, load_station};
 use serde::Deserialize;
 use serde_json::json;
 use std::collections::HashMap;
+use std::io::Write;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -361,8 +362,15 @@ pub async fn serve(
     let recovered = jobs::recover(&shared);
     let listener = tokio::net::TcpListener::bind(config.listen).await?;
     let address = listener.local_addr()?;
-    println!("rig daemon: listening on http://{address}");
-    eprintln!(
+    // Written so that a closed stdout or stderr never panics the daemon
+    // (which would skip the safe shutdown below).
+    let _ = writeln!(
+        std::io::stdout(),
+        "rig daemon: listening on http://{address}"
+    )
+    .and_then(|()| std::io::stdout().flush());
+    let _ = writeln!(
+        std::io::stderr(),
         "rig daemon: runs in {}; {} campaigns known{}",
         config.runs.display(),
         shared.lock().expect("daemon lock").jobs.len(),
@@ -388,8 +396,11 @@ pub async fn serve(
     axum::serve(listener, router(app))
         .with_graceful_shutdown(async move {
             shutdown.await;
-            eprintln!("rig daemon: stopping: running campaigns stop safely and resume on restart");
             stopping.lock().expect("daemon lock").shut_down();
+            let _ = writeln!(
+                std::io::stderr(),
+                "rig daemon: stopping: running campaigns stop safely and resume on restart"
+            );
             while stopping.lock().expect("daemon lock").running > 0 {
                 tokio::time::sleep(Duration::from_millis(20)).await;
             }

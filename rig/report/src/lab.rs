@@ -344,17 +344,15 @@ pub(crate) fn fitted_motor(dir: &Path, journal: &Journal) -> Option<rig_model::M
 
 /// The first lines of the report of a run that did not finish: what
 /// stopped it and what is missing, so nobody mistakes it for a whole run.
-pub(crate) fn standing_notice(journal: &Journal, dir: &Path) -> Option<String> {
+pub(crate) fn standing_notice(journal: &Journal) -> Option<String> {
     let missing = journal.missing();
     let lacking = if missing.is_empty() {
         String::new()
     } else {
         format!(" Missing: {}.", missing.join("; "))
     };
-    let resume = format!(
-        " The figures below use only the data taken; go on with `rig run --resume {}`.",
-        dir.display()
-    );
+    // No path here: the report reads the same wherever the run is.
+    let resume = " The figures below use only the data taken; go on with `rig run --resume` on this run directory.";
     let torn = journal.torn.as_ref().map_or(String::new(), |t| {
         format!(
             " The journal's last line ({}) was cut short by a crash and is set aside.",
@@ -385,7 +383,7 @@ pub fn write_report(
         .started()
         .cloned()
         .ok_or_else(|| ReportError::NotARun(dir.to_path_buf()))?;
-    let notice = standing_notice(&journal, dir);
+    let notice = standing_notice(&journal);
     let layout = rig_campaign::load_station(&dir.join(rig_campaign::record::inputs::STATION))
         .ok()
         .and_then(|s| s.robot.map(|r| r.layout));

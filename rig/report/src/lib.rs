@@ -64,7 +64,9 @@ pub fn finish_run(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
     if !dir.join(rig_campaign::record::JOURNAL).is_file() {
         return Err(ReportError::NotARun(dir.to_path_buf()));
     }
-    let _lock = RunLock::acquire(dir).map_err(|e| ReportError::Run(e.to_string()))?;
+    // Writers are kept out while the report reads; a stale lock is left for
+    // the next writer to take over and journal.
+    let _lock = RunLock::acquire_to_read(dir).map_err(|e| ReportError::Run(e.to_string()))?;
     let run = rig_campaign::load_run(dir).map_err(|e| ReportError::Run(e.to_string()))?;
     let mut artifacts = Vec::new();
     let rebuilt = rig_campaign::record::files::check(dir, &run.journal, &run.campaign)

@@ -84,6 +84,8 @@ pub enum LineFault {
     Sequence(u64),
     /// A schema version this rig does not read.
     Version(u32),
+    /// Not the line its writer recorded as the journal's last.
+    Tip,
 }
 
 impl std::fmt::Display for LineFault {
@@ -95,6 +97,10 @@ impl std::fmt::Display for LineFault {
             LineFault::Checksum => write!(
                 f,
                 "its checksum does not match its text: the line was changed after it was written"
+            ),
+            LineFault::Tip => write!(
+                f,
+                "it is not the line the run's writer recorded there (run.lock): the journal's end was changed"
             ),
             LineFault::Chain => write!(
                 f,

@@ -45,6 +45,16 @@ pub enum RecordError {
         /// What is wrong.
         fault: chain::LineFault,
     },
+    /// Lines were cut from the journal's end.
+    #[error("{}: the journal ends at line {lines}, but line {tip} was written (run.lock records it): lines were removed from its end; the journal is refused (restore it from a backup, or start a new run)", path.display())]
+    Truncated {
+        /// The journal.
+        path: PathBuf,
+        /// Its whole lines now.
+        lines: u64,
+        /// The last line its writer wrote.
+        tip: u64,
+    },
     /// The journal has no start document.
     #[error("{}: the journal does not begin with run_started (the run died before it began); start a new run", .0.display())]
     NoStart(PathBuf),
@@ -106,7 +116,29 @@ impl Journal {
             path: path.clone(),
             source,
         })?;
-        Self::parse(&path, &bytes)
+        let journal = Self::parse(&path, &bytes)?;
+        // Lines cut from the end leave a journal shorter than the tip its
+        // writers recorded in the lock file.
+        if let Some(tip) = lock::recorded_tip(dir) {
+            match journal.entries.get(tip.seq as usize - 1) {
+                None if tip.seq > 0 => {
+                    return Err(RecordError::Truncated {
+                        path,
+                        lines: journal.entries.len() as u64,
+                        tip: tip.seq,
+                    });
+                }
+                Some(e) if e.sum != tip.sum => {
+                    return Err(RecordError::Damaged {
+                        path,
+                        line: tip.seq,
+                        fault: chain::LineFault::Tip,
+                    });
+                }
+                _ => {}
+            }
+        }
+        Ok(journal)
     }
 
     /// Verify journal bytes; `path` names them in errors.
@@ -118,7 +150,27 @@ impl Journal {
         while start < bytes.len() {
             let seq = entries.len() as u64 + 1;
             let Some(len) = bytes[start..].iter().position(|&b| b == b'\n') else {
-                // No newline: the write of the last line was cut short.
+                // No newline: the write of the last line was cut short. A
+                // cut can only shorten a line, so bytes that make a whole
+                // line with its sum are one whose newline was lost (kept),
+                // and a whole line whose sum is wrong was edited (refused).
+                let rest = &bytes[start..];
+                if rest.ends_with(b"\"}") {
+                    match decode(rest, seq, &prev) {
+                        Ok(entry) => {
+                            entries.push(entry);
+                            break;
+                        }
+                        Err(chain::LineFault::Unreadable(_)) => {}
+                        Err(fault) => {
+                            return Err(RecordError::Damaged {
+                                path: path.to_path_buf(),
+                                line: seq,
+                                fault,
+                            });
+                        }
+                    }
+                }
                 torn = Some(Torn {
                     line: seq,
                     bytes: bytes[start..].to_vec(),
