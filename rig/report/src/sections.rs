@@ -10,6 +10,33 @@ use crate::tables;
 use rig_analysis::stats::{describe, holm, rms};
 use std::path::Path;
 
+/// A table's numbers as the page shows them (rounded to `decimals`, "–"
+/// where there is none) and as its CSV keeps them (whole, empty where there
+/// is none).
+fn shown_and_kept(
+    numbers: &[Vec<Option<f64>>],
+    decimals: &[usize],
+) -> (Vec<Vec<String>>, Vec<Vec<String>>) {
+    let shown = numbers
+        .iter()
+        .map(|row| {
+            row.iter()
+                .zip(decimals)
+                .map(|(v, &d)| v.map_or("–".into(), |v| f(v, d)))
+                .collect()
+        })
+        .collect();
+    let kept = numbers
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|v| v.map_or(String::new(), |v| v.to_string()))
+                .collect()
+        })
+        .collect();
+    (shown, kept)
+}
+
 /// The motor section.
 pub(crate) fn motor(lab: &Lab, dir: &Path, out: &mut Out) {
     // Fig. 5: the motor.
@@ -92,7 +119,7 @@ pub(crate) fn friction(lab: &Lab, out: &mut Out) {
         let head: Vec<String> = ["leg frequency (Hz)", "n", "mu = tan γ", "sd", "slope γ (°)"]
             .map(String::from)
             .to_vec();
-        let rows: Vec<Vec<String>> = lab
+        let numbers: Vec<Vec<Option<f64>>> = lab
             .slope
             .keys
             .iter()
@@ -100,30 +127,15 @@ pub(crate) fn friction(lab: &Lab, out: &mut Out) {
             .map(|(hz, v)| {
                 let d = describe(v);
                 vec![
-                    f(*hz, 1),
-                    d.n.to_string(),
-                    f(d.mean, 3),
-                    f(d.sd, 3),
-                    f(d.mean.atan().to_degrees(), 2),
+                    Some(*hz),
+                    Some(d.n as f64),
+                    Some(d.mean),
+                    Some(d.sd),
+                    Some(d.mean.atan().to_degrees()),
                 ]
             })
             .collect();
-        let data: Vec<Vec<String>> = lab
-            .slope
-            .keys
-            .iter()
-            .zip(&lab.slope.values)
-            .map(|(hz, v)| {
-                let d = describe(v);
-                vec![
-                    hz.to_string(),
-                    d.n.to_string(),
-                    d.mean.to_string(),
-                    d.sd.to_string(),
-                    d.mean.atan().to_degrees().to_string(),
-                ]
-            })
-            .collect();
+        let (rows, data) = shown_and_kept(&numbers, &[1, 0, 3, 3, 2]);
         out.table("slope-friction.csv", tables::SLOPE_FRICTION, data);
         out.blocks.push(Block::Table(head, rows));
     }
@@ -208,7 +220,7 @@ pub(crate) fn open_loop(lab: &Lab, out: &mut Out) {
         ]
         .map(String::from)
         .to_vec();
-        let rows: Vec<Vec<String>> = lab
+        let numbers: Vec<Vec<Option<f64>>> = lab
             .open
             .keys
             .iter()
@@ -217,38 +229,18 @@ pub(crate) fn open_loop(lab: &Lab, out: &mut Out) {
                 let d = describe(v);
                 let p = lab.predictions.iter().find(|p| p.0 == *hz);
                 vec![
-                    f(*hz, 1),
-                    d.n.to_string(),
-                    f(d.mean, 1),
-                    f(d.sd, 1),
-                    f(d.se, 1),
-                    f(d.ci95, 1),
-                    p.map_or("–".into(), |p| f(p.1, 1)),
-                    p.map_or("–".into(), |p| f(p.2, 1)),
+                    Some(*hz),
+                    Some(d.n as f64),
+                    Some(d.mean),
+                    Some(d.sd),
+                    Some(d.se),
+                    Some(d.ci95),
+                    p.map(|p| p.1),
+                    p.map(|p| p.2),
                 ]
             })
             .collect();
-        let number = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
-        let data: Vec<Vec<String>> = lab
-            .open
-            .keys
-            .iter()
-            .zip(&lab.open.values)
-            .map(|(hz, v)| {
-                let d = describe(v);
-                let p = lab.predictions.iter().find(|p| p.0 == *hz);
-                vec![
-                    hz.to_string(),
-                    d.n.to_string(),
-                    d.mean.to_string(),
-                    d.sd.to_string(),
-                    d.se.to_string(),
-                    d.ci95.to_string(),
-                    number(p.map(|p| p.1)),
-                    number(p.map(|p| p.2)),
-                ]
-            })
-            .collect();
+        let (rows, data) = shown_and_kept(&numbers, &[1, 0, 1, 1, 1, 1, 1, 1]);
         out.table("open-loop.csv", tables::OPEN_LOOP, data);
         out.blocks.push(Block::Table(head, rows));
         let measured = lab
@@ -363,30 +355,7 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
         ]
         .map(String::from)
         .to_vec();
-        let paper = |c: f64| lab.paper_value(&format!("table1-{c:.0}"));
-        let rows: Vec<Vec<String>> = lab
-            .closed
-            .keys
-            .iter()
-            .zip(&lab.closed.values)
-            .map(|(c, v)| {
-                let d = describe(v);
-                let hits = trials
-                    .iter()
-                    .filter(|e| e.command_deg == Some(*c) && e.hit_stop == Some(true))
-                    .count();
-                vec![
-                    f(*c, 0),
-                    d.n.to_string(),
-                    f(rms(v), 2),
-                    f(d.mean, 2),
-                    f(d.sd, 2),
-                    hits.to_string(),
-                    paper(*c),
-                ]
-            })
-            .collect();
-        let data: Vec<Vec<String>> = lab
+        let numbers: Vec<Vec<Option<f64>>> = lab
             .closed
             .keys
             .iter()
@@ -401,18 +370,19 @@ pub(crate) fn closed_loop(lab: &Lab, out: &mut Out) {
                     .claims
                     .iter()
                     .find(|k| k.id == format!("table1-{c:.0}"))
-                    .map_or(String::new(), |k| k.value.to_string());
+                    .map(|k| k.value);
                 vec![
-                    c.to_string(),
-                    d.n.to_string(),
-                    rms(v).to_string(),
-                    d.mean.to_string(),
-                    d.sd.to_string(),
-                    hits.to_string(),
+                    Some(*c),
+                    Some(d.n as f64),
+                    Some(rms(v)),
+                    Some(d.mean),
+                    Some(d.sd),
+                    Some(hits as f64),
                     paper,
                 ]
             })
             .collect();
+        let (rows, data) = shown_and_kept(&numbers, &[0, 0, 2, 2, 2, 0, 1]);
         out.table("table1.csv", tables::TABLE1, data);
         out.blocks.push(Block::Table(head, rows));
         let turned = |hit: bool| -> Vec<(f64, f64, f64)> {
