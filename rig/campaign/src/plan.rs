@@ -141,21 +141,43 @@ impl Campaign {
     }
 }
 
+/// The longest campaign or protocol name: it becomes a folder name, and
+/// file systems cap those at 255 bytes with the run's stamp added.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Why `name` cannot name a folder of a run, if it cannot: names are
+/// letters, digits, `-`, `_` and `.`, not starting with `.`, at most
+/// [`MAX_NAME_LEN`] long, so no name can climb out of the run directory,
+/// hide, or carry a separator or a control character.
+pub fn name_problem(name: &str) -> Option<String> {
+    if name.is_empty() {
+        return Some("is empty".into());
+    }
+    if name.len() > MAX_NAME_LEN {
+        return Some(format!(
+            "is {} characters long (at most {MAX_NAME_LEN})",
+            name.len()
+        ));
+    }
+    if name.starts_with('.') {
+        return Some("starts with '.'".into());
+    }
+    name.chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.')))
+        .map(|c| format!("holds {c:?}"))
+}
+
 /// Parse and validate a campaign from `text`; `path` names it and anchors
 /// the relative paths inside it.
 pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError> {
     let head: RawHead = parse(path, text)?;
     let check = Checker { path, text };
-    let name = head.name.get_ref().trim().to_string();
-    if name.is_empty()
-        || !name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-    {
+    let name = head.name.get_ref().to_string();
+    if let Some(problem) = name_problem(&name) {
         return Err(check.invalid(
             head.name.span(),
             format!(
-                "name = \"{name}\" must be letters, digits, '-' or '_' (it names the run's folder)"
+                "name = {name:?} {problem}: give letters, digits, '-', '_' or '.' (not first), at most {MAX_NAME_LEN} (it names the run's folder)"
             ),
         ));
     }
@@ -194,6 +216,7 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
     let mut protocols: Vec<Protocol> = Vec::new();
     for (i, item) in items.into_iter().enumerate() {
         let at = item.span();
+        let item_name_span = item.get_ref().get("name").map(|n| n.span());
         let kind = match item.get_ref().get("kind").map(|k| k.get_ref()) {
             Some(DeValue::String(s)) => s.to_string(),
             _ => {
@@ -246,11 +269,26 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 ));
             }
         };
-        if protocols.iter().any(|p| p.name == protocol.name) {
+        let name_at = item_name_span.unwrap_or(at);
+        if let Some(problem) = name_problem(&protocol.name) {
             return Err(check.invalid(
-                at,
+                name_at,
                 format!(
-                    "protocol[{i}].name = \"{}\" is used twice: names must be unique",
+                    "protocol[{i}].name = {:?} {problem}: give letters, digits, '-', '_' or '.' (not first), at most {MAX_NAME_LEN} (it names the protocol's folder in the run)",
+                    protocol.name
+                ),
+            ));
+        }
+        // Case-blind, as some file systems are: "TS" and "ts" would share
+        // a folder there.
+        if protocols
+            .iter()
+            .any(|p| p.name.eq_ignore_ascii_case(&protocol.name))
+        {
+            return Err(check.invalid(
+                name_at,
+                format!(
+                    "protocol[{i}].name = \"{}\" is used twice: names must be unique (ignoring case; protocols without a name are named by their kind)",
                     protocol.name
                 ),
             ));

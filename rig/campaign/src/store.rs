@@ -154,6 +154,32 @@ pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_atomic_via(target, bytes, create_aside)
 }
 
+/// `relative` under `dir`, or an error when it could leave it: every file a
+/// run writes comes through here, so no name (a protocol's, a file's) can
+/// put a file outside the run directory, whatever checked it before.
+pub fn inside(dir: &Path, relative: &str) -> std::io::Result<PathBuf> {
+    use std::path::Component;
+    let path = Path::new(relative);
+    let confined = !relative.is_empty()
+        && path.components().all(|c| match c {
+            Component::Normal(part) => part
+                .to_str()
+                .is_some_and(|p| !p.starts_with('.') && !p.chars().any(char::is_control)),
+            _ => false,
+        });
+    if confined {
+        Ok(dir.join(path))
+    } else {
+        Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "{relative:?} is not a plain path inside the run directory {}",
+                dir.display()
+            ),
+        ))
+    }
+}
+
 /// Remove `.partial` files a killed process left in `dir` (and below).
 fn sweep_partials(dir: &Path) -> std::io::Result<()> {
     for entry in std::fs::read_dir(dir)? {
@@ -355,7 +381,7 @@ impl RunStore {
 
     /// Write `bytes` to `relative` inside the run, whole or not at all.
     pub fn write_atomic(&self, relative: &str, bytes: &[u8]) -> std::io::Result<PathBuf> {
-        let target = self.dir.join(relative);
+        let target = inside(&self.dir, relative)?;
         write_atomic(&target, bytes)?;
         Ok(target)
     }
@@ -402,6 +428,26 @@ mod tests {
         assert_eq!(files[0].1.path, "a/b.csv");
         assert_eq!(files[0].1.sha256, sha256_hex(b"x,y\n"));
         std::fs::remove_dir_all(root).ok();
+    }
+
+    #[test]
+    fn nothing_is_written_outside_the_run_directory() {
+        let dir = Path::new("/runs/r");
+        assert_eq!(
+            inside(dir, "a/trial-0000.csv").unwrap(),
+            dir.join("a/trial-0000.csv")
+        );
+        for bad in [
+            "",
+            "../x",
+            "a/../../x",
+            "/etc/x",
+            "./x",
+            ".hidden/x",
+            "a/\n/x",
+        ] {
+            assert!(inside(dir, bad).is_err(), "{bad:?} was let through");
+        }
     }
 
     #[test]
