@@ -300,7 +300,7 @@ fn a_daemon_with_a_closed_stderr_still_stops_the_robot_on_sigterm() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
         .args(["daemon", "--listen", "127.0.0.1:0", "--runs"])
         .arg(&runs)
-        .args(["--allow", dir.to_str().unwrap()])
+        .args(["--allow", dir.to_str().unwrap(), "--allow", ROOT])
         .current_dir(ROOT)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -348,5 +348,74 @@ fn a_daemon_with_a_closed_stderr_still_stops_the_robot_on_sigterm() {
     let stop = stop.expect("the daemon stopped the run safely, and journaled it");
     assert_eq!(stop.robot_stopped, Some(true));
     assert_eq!(stop.motors_off, Some(true));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn files_a_submission_reaches_outside_allow_are_never_read_nor_quoted() {
+    let dir = scratch("confined");
+    let allowed = dir.join("allowed");
+    let outside = dir.join("outside");
+    std::fs::create_dir_all(&allowed).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    let secret = "SECRET-VALUE-12345";
+    let sentinel = outside.join("secret.toml");
+    std::fs::write(&sentinel, format!("name = \"{secret}\"\n")).unwrap();
+    // A station inside --allow whose robot, layout or motor file is not.
+    let inner = |name: &str, body: &str| {
+        let p = allowed.join(name);
+        std::fs::write(&p, body).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let s = sentinel.to_str().unwrap();
+    let robot_out = inner(
+        "robot-out.toml",
+        &format!("name = \"r\"\n[robot]\nkind = \"emulated\"\nrobot = \"{s}\"\n"),
+    );
+    let layout_out = inner(
+        "layout-out.toml",
+        &format!(
+            "name = \"r\"\n[robot]\nkind = \"emulated\"\nrobot = \"{ROOT}/fixtures/robots/taylroach.toml\"\nlayout = \"{s}\"\n"
+        ),
+    );
+    let motor_out = inner(
+        "motor-out.toml",
+        &format!("name = \"r\"\n[dynamometer]\nkind = \"emulated\"\nmotor = \"{s}\"\n"),
+    );
+    // A symlink inside --allow that points outside it.
+    let link = allowed.join("link.toml");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&sentinel, &link).unwrap();
+    let runs = dir.join("runs");
+    let d = daemon(&runs, &["--allow", allowed.to_str().unwrap()]);
+    let campaign = "name = \"x\"\n[[protocol]]\nkind = \"free-fall\"\ntrials = 2\n";
+    let cases = vec![
+        json!({"campaign_toml": format!("station = \"{s}\"\n{campaign}")}),
+        json!({"campaign_toml": format!("station = \"/etc/shadow\"\n{campaign}")}),
+        json!({"campaign_toml": campaign, "station": s}),
+        json!({"campaign_toml": campaign, "station": link}),
+        json!({"campaign_toml": campaign, "station": robot_out}),
+        json!({"campaign_toml": campaign, "station": layout_out}),
+        json!({"campaign_toml": format!("station = \"{motor_out}\"\n{campaign}")}),
+        json!({"campaign": s}),
+        json!({"campaign": link}),
+    ];
+    for case in &cases {
+        let (status, answer) = post(&format!("{}/campaigns", d.url), case.clone());
+        assert!(status == 403 || status == 400, "{case}: {status} {answer}");
+        let text = answer.to_string();
+        assert!(!text.contains(secret), "{case}: quoted the file: {text}");
+        assert!(text.contains("outside the directories"), "{case}: {text}");
+    }
+    // None of them took an id or left a folder.
+    let jobs = runs.join("daemon/jobs");
+    let left: Vec<_> = std::fs::read_dir(&jobs).unwrap().collect();
+    assert!(left.is_empty(), "{left:?}");
+    let (status, job) = post(
+        &format!("{}/campaigns", d.url),
+        json!({"campaign_toml": campaign}),
+    );
+    assert_eq!(status, 201, "{job}");
+    assert_eq!(job["id"], "c0001", "refused submissions took no id");
     std::fs::remove_dir_all(dir).ok();
 }

@@ -449,6 +449,53 @@ pub fn parse_station(path: &Path, text: &str) -> Result<Station, FixtureError> {
     })
 }
 
+/// Hand every file that loading the station at `path` reads to `gate`
+/// before it is read: the station, its robot file, the motor that file
+/// names, a layout file, the dynamometer's motor. The daemon confines each
+/// to its allowed folders this way, so no file outside them is ever opened
+/// (and none of its content can appear in an answer).
+pub fn gate_station_files(
+    path: &Path,
+    gate: &mut dyn FnMut(&Path) -> Result<(), String>,
+) -> Result<(), String> {
+    let table = |file: &Path| -> Result<toml::Table, String> {
+        let text = read(file).map_err(|e| e.to_string())?;
+        toml::from_str(&text).map_err(|e| {
+            format!(
+                "{}: not a TOML table ({})",
+                file.display(),
+                e.message().trim()
+            )
+        })
+    };
+    let text_at =
+        |t: &toml::Table, key: &str| t.get(key).and_then(|v| v.as_str()).map(String::from);
+    gate(path)?;
+    let station = table(path)?;
+    if let Some(robot) = station.get("robot").and_then(|v| v.as_table()) {
+        let robot_file = relative_to(
+            path,
+            Path::new(&text_at(robot, "robot").unwrap_or_else(|| DEFAULT_ROBOT.into())),
+        );
+        gate(&robot_file)?;
+        if let Some(motor) = text_at(&table(&robot_file)?, "motor") {
+            gate(&relative_to(&robot_file, Path::new(&motor)))?;
+        }
+        if let Some(layout) = text_at(robot, "layout")
+            && Layout::builtin(&layout).is_none()
+        {
+            gate(&relative_to(path, Path::new(&layout)))?;
+        }
+    }
+    if let Some(dyno) = station.get("dynamometer").and_then(|v| v.as_table())
+        && text_at(dyno, "kind").as_deref() == Some("emulated")
+    {
+        let motor = text_at(dyno, "motor").unwrap_or_else(|| DEFAULT_MOTOR.into());
+        gate(&relative_to(path, Path::new(&motor)))?;
+    }
+    Ok(())
+}
+
 /// Read a station file.
 pub fn load_station(path: &Path) -> Result<Station, FixtureError> {
     parse_station(path, &read(path)?)

@@ -82,26 +82,58 @@ struct Submit {
 }
 
 impl App {
-    /// `path` resolved and checked to be inside an allowed directory.
-    fn allowed_path(&self, path: &str) -> Result<PathBuf, Response> {
-        let joined = if Path::new(path).is_absolute() {
-            PathBuf::from(path)
+    /// `path` resolved (symlinks too) and checked to be inside an allowed
+    /// directory; the message never quotes the file.
+    fn confine(&self, path: &Path) -> Result<PathBuf, (StatusCode, String)> {
+        let joined = if path.is_absolute() {
+            path.to_path_buf()
         } else {
             self.base.join(path)
         };
         let real = joined.canonicalize().map_err(|e| {
-            error(
+            (
                 StatusCode::BAD_REQUEST,
-                format!("{path}: {}", e.to_string().to_lowercase()),
+                format!("{}: {}", path.display(), e.to_string().to_lowercase()),
             )
         })?;
         if self.allowed.iter().any(|root| real.starts_with(root)) {
             Ok(real)
         } else {
-            Err(error(
+            Err((
                 StatusCode::FORBIDDEN,
-                format!("{path}: outside the directories this daemon may read"),
+                format!(
+                    "{}: outside the directories this daemon may read (--allow)",
+                    path.display()
+                ),
             ))
+        }
+    }
+
+    /// `path` confined, as an answer when it is not.
+    fn allowed_path(&self, path: &str) -> Result<PathBuf, Response> {
+        self.confine(Path::new(path))
+            .map_err(|(status, message)| error(status, message))
+    }
+
+    /// A station a submission names, and every file it would read, each
+    /// confined before anything reads it.
+    fn allowed_station(&self, path: &Path) -> Result<PathBuf, Response> {
+        let station = self
+            .confine(path)
+            .map_err(|(status, message)| error(status, message))?;
+        let mut refused = None;
+        let gated = rig_campaign::station::gate_station_files(&station, &mut |file| {
+            self.confine(file).map(|_| ()).map_err(|(status, message)| {
+                refused = Some(status);
+                message
+            })
+        });
+        match gated {
+            Ok(()) => Ok(station),
+            Err(message) => Err(error(
+                refused.unwrap_or(StatusCode::UNPROCESSABLE_ENTITY),
+                message,
+            )),
         }
     }
 }
@@ -122,18 +154,21 @@ async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection
             );
         }
     };
-    let (id, seq, dir) = app.shared.lock().expect("daemon lock").new_id();
-    let campaign_file = match (&request.campaign, &request.campaign_toml) {
+    // The id is taken only once the submission is accepted, so a refused
+    // one leaves nothing behind and uses up no id.
+    let next_dir = app.shared.lock().expect("daemon lock").peek_dir();
+    let (campaign_file, parsed) = match (&request.campaign, &request.campaign_toml) {
         (Some(path), None) => match app.allowed_path(path) {
-            Ok(p) => p,
+            Ok(p) => {
+                let parsed = load_campaign(&p);
+                (p, parsed)
+            }
             Err(r) => return r,
         },
         (None, Some(text)) => {
-            let path = dir.join("campaign.toml");
-            if let Err(e) = rig_campaign::store::write_atomic(&path, text.as_bytes()) {
-                return error(StatusCode::INSUFFICIENT_STORAGE, e.to_string());
-            }
-            path
+            let path = next_dir.join("campaign.toml");
+            let parsed = rig_campaign::plan::parse_campaign(&path, text);
+            (path, parsed)
         }
         _ => {
             return error(
@@ -142,19 +177,23 @@ async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection
             );
         }
     };
-    let campaign = match load_campaign(&campaign_file) {
+    let campaign = match parsed {
         Ok(c) => c,
         Err(e) => return error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
     };
+    // A station the submission names (in the request or in the campaign)
+    // is confined with everything it reads; the daemon's own default is
+    // trusted.
     let station_file = match (&request.station, &campaign.station) {
-        (Some(path), _) => match app.allowed_path(path) {
+        (Some(path), _) => match app.allowed_station(Path::new(path)) {
             Ok(p) => p,
             Err(r) => return r,
         },
-        (None, Some(own)) => own.clone(),
-        (None, None) => Some(rig_campaign::station::default_station(&campaign_file))
-            .filter(|p| p.is_absolute() && p.is_file())
-            .unwrap_or_else(|| app.base.join(rig_campaign::station::DEFAULT_STATION)),
+        (None, Some(own)) => match app.allowed_station(own) {
+            Ok(p) => p,
+            Err(r) => return r,
+        },
+        (None, None) => app.base.join(rig_campaign::station::DEFAULT_STATION),
     };
     let station = match load_station(&station_file) {
         Ok(s) => s,
@@ -163,6 +202,20 @@ async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection
     if let Err(message) = campaign.check_station(&station) {
         return error(StatusCode::UNPROCESSABLE_ENTITY, message);
     }
+    let (id, seq, dir) = app.shared.lock().expect("daemon lock").new_id();
+    let campaign_file = match &request.campaign_toml {
+        Some(text) => {
+            let path = dir.join("campaign.toml");
+            if let Err(e) = rig_campaign::store::write_atomic(&path, text.as_bytes()) {
+                return error(
+                    StatusCode::INSUFFICIENT_STORAGE,
+                    format!("{}: {e}", path.display()),
+                );
+            }
+            path
+        }
+        None => campaign_file,
+    };
     let job = Job {
         id,
         seq,

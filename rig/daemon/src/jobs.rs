@@ -168,6 +168,11 @@ impl Inner {
         }
     }
 
+    /// The folder the next job's files would go in (nothing is taken).
+    pub fn peek_dir(&self) -> PathBuf {
+        jobs_dir(&self.runs).join(format!("c{:04}", self.next))
+    }
+
     /// A new job's id and the folder for its files.
     pub fn new_id(&mut self) -> (String, u64, PathBuf) {
         let seq = self.next;
