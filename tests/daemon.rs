@@ -419,3 +419,66 @@ fn files_a_submission_reaches_outside_allow_are_never_read_nor_quoted() {
     assert_eq!(job["id"], "c0001", "refused submissions took no id");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_web_page_cannot_submit_or_cancel() {
+    let dir = scratch("browser");
+    let d = daemon(&dir.join("runs"), &[]);
+    let address = d.url.trim_start_matches("http://").to_string();
+    let body = br#"{"campaign_toml": "name = \"x\"\n[[protocol]]\nkind = \"free-fall\"\n"}"#;
+    let send = |path: &str, body: &[u8], headers: &str| {
+        let mut stream = TcpStream::connect(&address).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(10)))
+            .unwrap();
+        let head = format!(
+            "POST {path} HTTP/1.1\r\nHost: {address}\r\nContent-Length: {}\r\n{headers}Connection: close\r\n\r\n",
+            body.len()
+        );
+        stream.write_all(head.as_bytes()).unwrap();
+        stream.write_all(body).unwrap();
+        let mut answer = String::new();
+        let _ = stream.read_to_string(&mut answer);
+        let status: u16 = answer.split(' ').nth(1).unwrap().parse().unwrap();
+        let json: Value = serde_json::from_str(answer.split("\r\n\r\n").nth(1).unwrap()).unwrap();
+        (status, json)
+    };
+    // What a page can send without asking: text/plain, a form, any origin.
+    let (status, answer) = send("/campaigns", body, "Content-Type: text/plain\r\n");
+    assert_eq!(status, 415, "{answer}");
+    let (status, answer) = send(
+        "/campaigns",
+        body,
+        "Content-Type: application/x-www-form-urlencoded\r\n",
+    );
+    assert_eq!(status, 415, "{answer}");
+    let (status, answer) = send(
+        "/campaigns",
+        body,
+        "Content-Type: application/json\r\nOrigin: http://evil.example\r\n",
+    );
+    assert_eq!(status, 403, "{answer}");
+    assert!(answer["error"].as_str().unwrap().contains("another origin"));
+    let (status, _) = send(
+        "/campaigns",
+        body,
+        "Content-Type: application/json\r\nSec-Fetch-Site: cross-site\r\n",
+    );
+    assert_eq!(status, 403);
+    let (status, _) = send(
+        "/campaigns/c0001/cancel",
+        b"",
+        "Origin: http://evil.example\r\n",
+    );
+    assert_eq!(status, 403);
+    // Nothing was queued; rig's own way in still works.
+    let (_, list) = get(&format!("{}/campaigns", d.url));
+    assert_eq!(list["campaigns"].as_array().unwrap().len(), 0);
+    let (status, answer) = send(
+        "/campaigns",
+        body,
+        &format!("Content-Type: application/json\r\nOrigin: http://{address}\r\n"),
+    );
+    assert_eq!(status, 201, "{answer}");
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -73,6 +73,61 @@ async fn auth(AppState(app): AppState<App>, request: Request, next: Next) -> Res
     next.run(request).await
 }
 
+/// Requests that change something must come from rig's own clients, not
+/// from a web page the operator happens to visit: a foreign `Origin` (or a
+/// browser's cross-site `Sec-Fetch-Site`) is refused, and a body must be
+/// `application/json`, which no page can send across origins without the
+/// daemon's consent (it gives none: there are no CORS headers).
+async fn browser_guard(request: Request, next: Next) -> Response {
+    let method = request.method().clone();
+    if matches!(
+        method,
+        axum::http::Method::GET | axum::http::Method::HEAD | axum::http::Method::OPTIONS
+    ) {
+        return next.run(request).await;
+    }
+    let headers = request.headers();
+    let text = |name: header::HeaderName| {
+        headers
+            .get(name)
+            .map(|v| v.to_str().unwrap_or("(not text)").to_string())
+    };
+    if let Some(origin) = text(header::ORIGIN) {
+        let own = text(header::HOST).map(|h| format!("http://{h}"));
+        if Some(&origin) != own.as_ref() {
+            return error(
+                StatusCode::FORBIDDEN,
+                format!(
+                    "{method} from a web page of another origin ({origin}) is refused: this daemon takes commands from rig's clients (rig submit, rig cancel) or scripts that send no Origin"
+                ),
+            );
+        }
+    }
+    if let Some(site) = text(header::HeaderName::from_static("sec-fetch-site"))
+        && site != "same-origin"
+        && site != "none"
+    {
+        return error(
+            StatusCode::FORBIDDEN,
+            format!("{method} from a {site} web page is refused"),
+        );
+    }
+    let has_body = text(header::TRANSFER_ENCODING).is_some()
+        || text(header::CONTENT_LENGTH).is_some_and(|n| n.trim() != "0");
+    let json = text(header::CONTENT_TYPE).is_some_and(|t| {
+        t.split(';')
+            .next()
+            .is_some_and(|m| m.trim().eq_ignore_ascii_case("application/json"))
+    });
+    if has_body && !json {
+        return error(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "send the body as Content-Type: application/json",
+        );
+    }
+    next.run(request).await
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Submit {
@@ -386,6 +441,7 @@ fn router(app: App) -> Router {
         .method_not_allowed_fallback(wrong_method)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(middleware::from_fn_with_state(app.clone(), auth))
+        .layer(middleware::from_fn(browser_guard))
         .with_state(app)
 }
 
