@@ -304,7 +304,20 @@ pub fn read(path: &Path) -> Result<String, FixtureError> {
             meta.len()
         ))));
     }
-    std::fs::read_to_string(path).map_err(fail)
+    // Capped while reading too: the file may have grown (or been swapped)
+    // since it was looked at.
+    let mut text = String::new();
+    std::io::Read::read_to_string(
+        &mut std::io::Read::take(std::fs::File::open(path).map_err(fail)?, MAX_FILE_BYTES + 1),
+        &mut text,
+    )
+    .map_err(fail)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(fail(std::io::Error::other(format!(
+            "grew over the limit of {MAX_FILE_BYTES} bytes while it was read"
+        ))));
+    }
+    Ok(text)
 }
 
 /// Deserialize `text` (from `path`) into a raw schema, or a located error.

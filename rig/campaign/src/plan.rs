@@ -141,6 +141,12 @@ impl Campaign {
     }
 }
 
+/// The most protocols one campaign may list.
+pub const MAX_PROTOCOLS: usize = 64;
+
+/// The most trials and sweep points one campaign may plan in all.
+pub const MAX_CAMPAIGN_STEPS: usize = 20_000;
+
 /// The longest campaign or protocol name: it becomes a folder name, and
 /// file systems cap those at 255 bytes with the run's stamp added.
 pub const MAX_NAME_LEN: usize = 64;
@@ -213,7 +219,18 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
             ),
         });
     }
+    if items.len() > MAX_PROTOCOLS {
+        return Err(FixtureError::Invalid {
+            path: path.to_path_buf(),
+            at: LineColumn { line: 1, column: 1 },
+            message: format!(
+                "the campaign lists {} protocols: at most {MAX_PROTOCOLS} (split it into several campaigns)",
+                items.len()
+            ),
+        });
+    }
     let mut protocols: Vec<Protocol> = Vec::new();
+    let mut planned = 0usize;
     for (i, item) in items.into_iter().enumerate() {
         let at = item.span();
         let item_name_span = item.get_ref().get("name").map(|n| n.span());
@@ -269,7 +286,7 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 ));
             }
         };
-        let name_at = item_name_span.unwrap_or(at);
+        let name_at = item_name_span.unwrap_or(at.clone());
         if let Some(problem) = name_problem(&protocol.name) {
             return Err(check.invalid(
                 name_at,
@@ -290,6 +307,15 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 format!(
                     "protocol[{i}].name = \"{}\" is used twice: names must be unique (ignoring case; protocols without a name are named by their kind)",
                     protocol.name
+                ),
+            ));
+        }
+        planned += protocol.spec.steps();
+        if planned > MAX_CAMPAIGN_STEPS {
+            return Err(check.invalid(
+                at,
+                format!(
+                    "protocol[{i}] brings the campaign to {planned} trials and points: at most {MAX_CAMPAIGN_STEPS} in one campaign (split it)"
                 ),
             ));
         }

@@ -375,11 +375,11 @@ fn print_summary(dir: &Path) -> Result<()> {
 
 /// Validate a campaign or station file without running it.
 pub fn check(args: CheckArgs) -> Result<ExitCode> {
-    let text = std::fs::read_to_string(&args.file)
-        .with_context(|| format!("{}: cannot read", args.file.display()))?;
-    let is_station = text.lines().any(|l| {
-        let l = l.trim();
-        l == "[robot]" || l == "[dynamometer]"
+    // Read as every fixture is (a regular file, capped in size), and told
+    // apart by what it holds, not by how a line looks.
+    let text = rig_campaign::fixtures::read(&args.file)?;
+    let is_station = text.parse::<toml::Table>().is_ok_and(|t| {
+        !t.contains_key("protocol") && (t.contains_key("robot") || t.contains_key("dynamometer"))
     });
     if is_station {
         let station = load_station(&args.file)?;

@@ -6,7 +6,7 @@
 
 use super::{
     Condition, Gains, Measure, RobotTrial, TELEMETRY_HZ, count, gains, leg_frequencies,
-    reset_angle, run_segment, seconds,
+    list_within_limit, reset_angle, run_segment, seconds, trials_within_limit,
 };
 use crate::fixtures::{Checker, FixtureError};
 use rig_wire::commands::TailSegment;
@@ -162,6 +162,13 @@ impl Battery {
                 } else {
                     run_s
                 };
+                trials_within_limit(
+                    check,
+                    &key("trials"),
+                    raw.trials.as_ref().map_or(0..0, Spanned::span),
+                    frequencies.len(),
+                    trials,
+                )?;
                 for &f in &frequencies {
                     for r in 0..trials {
                         let condition = Condition {
@@ -194,6 +201,7 @@ impl Battery {
                 let commands = match &raw.commands_deg {
                     None => vec![30.0, 60.0, 90.0],
                     Some(v) => {
+                        list_within_limit(check, &key("commands_deg"), v.span(), v.get_ref().len())?;
                         if v.get_ref().is_empty()
                             || v.get_ref().iter().any(|c| !(*c > 0.0 && *c <= 180.0))
                         {
@@ -205,6 +213,13 @@ impl Battery {
                         v.get_ref().clone()
                     }
                 };
+                trials_within_limit(
+                    check,
+                    &key("trials"),
+                    raw.trials.as_ref().map_or(0..0, Spanned::span),
+                    commands.len(),
+                    trials,
+                )?;
                 for &c in &commands {
                     for r in 0..trials {
                         let condition = Condition {

@@ -71,6 +71,7 @@ impl DynoSweep {
         })?;
         let points = |k: &str, v: &Spanned<Vec<f64>>, max: f64| -> Result<Vec<f64>, FixtureError> {
             let list = v.get_ref();
+            super::list_within_limit(check, &key(k), v.span(), list.len())?;
             if list.len() < 2
                 || list
                     .iter()
@@ -98,11 +99,13 @@ impl DynoSweep {
         )?;
         let ramp = check.positive(&key("ramp_rate_rpm_s"), &raw.ramp_rate_rpm_s)?;
         let readings = *raw.readings_per_point.get_ref();
-        if !(1..=10_000).contains(&readings) {
+        // At most 1000: with the longest point lists that keeps a sweep's
+        // readings (held in memory and journaled) near 128 000.
+        if !(1..=1000).contains(&readings) {
             return Err(check.invalid(
                 raw.readings_per_point.span(),
                 format!(
-                    "{} = {readings} is out of range: give 1 to 10000",
+                    "{} = {readings} is out of range: give 1 to 1000",
                     key("readings_per_point")
                 ),
             ));

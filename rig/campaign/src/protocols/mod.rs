@@ -195,6 +195,7 @@ pub fn leg_frequencies(
         return Ok(default.to_vec());
     };
     let list = v.get_ref();
+    list_within_limit(check, key, v.span(), list.len())?;
     if list.is_empty()
         || list
             .iter()
@@ -206,6 +207,51 @@ pub fn leg_frequencies(
         ));
     }
     Ok(list.clone())
+}
+
+/// The most entries a list of conditions (leg frequencies, turns, sweep
+/// points) may hold: checked before anything is planned from it, so no file
+/// can make the plan outgrow memory.
+pub const MAX_LIST: usize = 64;
+
+/// The most trials one protocol may plan (conditions times trials).
+pub const MAX_TRIALS_PER_PROTOCOL: usize = 10_000;
+
+/// An error unless a list of `len` entries at `span` is within [`MAX_LIST`].
+pub fn list_within_limit(
+    check: &Checker,
+    key: &str,
+    span: std::ops::Range<usize>,
+    len: usize,
+) -> Result<(), FixtureError> {
+    if len > MAX_LIST {
+        return Err(check.invalid(
+            span,
+            format!("{key} lists {len} entries: at most {MAX_LIST} (split the campaign)"),
+        ));
+    }
+    Ok(())
+}
+
+/// An error unless `conditions` x `trials` is within
+/// [`MAX_TRIALS_PER_PROTOCOL`]; `span` is the trials key (or the table).
+pub fn trials_within_limit(
+    check: &Checker,
+    key: &str,
+    span: std::ops::Range<usize>,
+    conditions: usize,
+    trials: u32,
+) -> Result<(), FixtureError> {
+    let planned = conditions.saturating_mul(trials as usize);
+    if planned > MAX_TRIALS_PER_PROTOCOL {
+        return Err(check.invalid(
+            span,
+            format!(
+                "{key} plans {conditions} conditions x {trials} trials = {planned} trials: at most {MAX_TRIALS_PER_PROTOCOL} per protocol"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// A whole number of trials in `min..=max`.

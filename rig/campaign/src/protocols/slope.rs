@@ -6,7 +6,7 @@
 //! the outcome at a prompt; on the emulated station the twin answers.
 
 use super::batteries::PAPER_LEG_HZ;
-use super::{count, leg_frequencies, seconds};
+use super::{count, leg_frequencies, seconds, trials_within_limit};
 use crate::fixtures::{Checker, FixtureError};
 use serde::Deserialize;
 use toml::Spanned;
@@ -54,10 +54,19 @@ impl SlopeFriction {
             None => 40.0,
             Some(v) => check.range(&key("max_angle_deg"), v, 1.0, true, 80.0)?,
         };
+        let leg_hz = leg_frequencies(check, &key("leg_hz"), &raw.leg_hz, &PAPER_LEG_HZ)?;
+        let repeats = count(check, &key("repeats"), &raw.repeats, 3, 1, "")?;
+        trials_within_limit(
+            check,
+            &key("repeats"),
+            raw.repeats.as_ref().map_or(0..0, Spanned::span),
+            leg_hz.len(),
+            repeats,
+        )?;
         Ok(SlopeFriction {
             name: raw.name.unwrap_or_else(|| "slope-friction".into()),
-            leg_hz: leg_frequencies(check, &key("leg_hz"), &raw.leg_hz, &PAPER_LEG_HZ)?,
-            repeats: count(check, &key("repeats"), &raw.repeats, 3, 1, "")?,
+            leg_hz,
+            repeats,
             tolerance_deg,
             max_angle_deg,
             run_s: seconds(check, &key("run_s"), &raw.run_s, 2.0, 60.0)?,
