@@ -480,5 +480,32 @@ fn a_web_page_cannot_submit_or_cancel() {
         &format!("Content-Type: application/json\r\nOrigin: http://{address}\r\n"),
     );
     assert_eq!(status, 201, "{answer}");
+    // Cancelling a job that has ended is a conflict, and rig cancel says so.
+    let id = answer["id"].as_str().unwrap().to_string();
+    wait_for("the job to end", Duration::from_secs(60), || {
+        get(&format!("{}/campaigns/{id}", d.url)).1["state"] == "finished"
+    });
+    let (status, answer) = send(&format!("/campaigns/{id}/cancel"), b"", "");
+    assert_eq!(status, 409, "{answer}");
+    assert!(
+        answer["error"]
+            .as_str()
+            .unwrap()
+            .contains("has already ended (finished)")
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["cancel", &id, "--daemon", &d.url])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    // An empty token would let anyone in: refused.
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["daemon", "--listen", "127.0.0.1:0", "--token", ""])
+        .arg("--runs")
+        .arg(dir.join("runs-empty-token"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the token is empty"));
     std::fs::remove_dir_all(dir).ok();
 }

@@ -233,7 +233,9 @@ fn serial(
         None => default_baud,
         Some(b) => {
             let v = *b.get_ref();
-            if !rig_devices::transport::COMMON_BAUDS.contains(&(v as u32)) || v < 0 {
+            // Checked as given, before any narrowing: 4295024896 must not
+            // wrap round to 57600.
+            if !u32::try_from(v).is_ok_and(|b| rig_devices::transport::COMMON_BAUDS.contains(&b)) {
                 return Err(check.invalid(
                     b.span(),
                     format!(

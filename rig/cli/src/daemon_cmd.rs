@@ -55,11 +55,20 @@ pub struct SubmitArgs {
     client: Client,
 }
 
-/// Options of `rig status`, `rig cancel`, `rig watch`.
+/// Options of `rig status`.
 #[derive(Debug, Args)]
 pub struct JobArgs {
-    /// The campaign's id (all of them for status when left out).
+    /// The campaign's id (all of them when left out).
     id: Option<String>,
+    #[command(flatten)]
+    client: Client,
+}
+
+/// Options of `rig cancel` and `rig watch`.
+#[derive(Debug, Args)]
+pub struct OneJobArgs {
+    /// The campaign's id, as `rig submit` or `rig status` shows it.
+    id: String,
     #[command(flatten)]
     client: Client,
 }
@@ -222,8 +231,8 @@ pub fn status(args: JobArgs) -> Result<ExitCode> {
 }
 
 /// Cancel a campaign.
-pub fn cancel(args: JobArgs) -> Result<ExitCode> {
-    let id = args.id.clone().context("give the campaign's id")?;
+pub fn cancel(args: OneJobArgs) -> Result<ExitCode> {
+    let id = args.id.clone();
     let r = args
         .client
         .call("POST", &format!("/campaigns/{id}/cancel"), None)?;
@@ -243,8 +252,8 @@ macro_rules! say {
 }
 
 /// Follow a campaign's progress until it ends.
-pub fn watch(args: JobArgs) -> Result<ExitCode> {
-    let id = args.id.clone().context("give the campaign's id")?;
+pub fn watch(args: OneJobArgs) -> Result<ExitCode> {
+    let id = args.id.clone();
     let agent: ureq::Agent = ureq::Agent::config_builder()
         .http_status_as_error(false)
         .build()

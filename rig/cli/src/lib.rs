@@ -33,7 +33,13 @@ use std::process::ExitCode;
 /// Hardware-in-the-loop test rig and dynamometer harness for small tailed
 /// legged robots.
 #[derive(Debug, Parser)]
-#[command(name = "rig", version, about, long_about = None)]
+#[command(
+    name = "rig",
+    version,
+    about = "Hardware-in-the-loop test rig and dynamometer harness for small tailed legged robots",
+    long_about = None,
+    after_help = "Exit codes: 0 everything ran and held its limits; 1 a campaign ran but its data fell outside a limit (max_rms_error_deg); 2 a usage, input or runtime error (the message names the file, line and key).\nThe run directory, its files and columns: docs/run-directory.md."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -59,9 +65,9 @@ enum Command {
     /// Show the daemon's campaigns, or one.
     Status(daemon_cmd::JobArgs),
     /// Cancel a campaign (the robot is stopped first).
-    Cancel(daemon_cmd::JobArgs),
+    Cancel(daemon_cmd::OneJobArgs),
     /// Follow a campaign's progress in the terminal.
-    Watch(daemon_cmd::JobArgs),
+    Watch(daemon_cmd::OneJobArgs),
     /// Serve an emulated device that speaks the real one's bytes.
     #[command(subcommand)]
     Emulate(emulate_cmd::EmulateCommand),

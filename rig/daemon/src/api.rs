@@ -322,11 +322,22 @@ async fn show(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> Res
 }
 
 async fn cancel(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> Response {
+    let was_queued = app
+        .shared
+        .lock()
+        .expect("daemon lock")
+        .jobs
+        .get(&id)
+        .is_some_and(|j| j.state == State::Queued);
     let state = app.shared.lock().expect("daemon lock").cancel(&id);
     match state {
         None => error(StatusCode::NOT_FOUND, format!("no campaign {id:?}")),
         Some(State::Running) => (StatusCode::ACCEPTED, Json(json!({"id": id, "state": "cancelling", "note": "the robot is stopped and the brake released before it reports cancelled"}))).into_response(),
-        Some(state) => Json(json!({"id": id, "state": state})).into_response(),
+        Some(State::Cancelled) if was_queued => Json(json!({"id": id, "state": "cancelled"})).into_response(),
+        Some(state) => error(
+            StatusCode::CONFLICT,
+            format!("campaign {id} has already ended ({}): there is nothing to cancel", serde_json::to_value(state).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()),
+        ),
     }
 }
 
@@ -453,6 +464,11 @@ pub enum DaemonError {
         "listening on {0} is not loopback: give --token (or RIG_DAEMON_TOKEN) that every request must carry"
     )]
     NeedsToken(SocketAddr),
+    /// An empty token, which nobody could be refused by.
+    #[error(
+        "the token is empty: give --token (or RIG_DAEMON_TOKEN) a secret of at least one character"
+    )]
+    EmptyToken,
     /// I/O.
     #[error("{0}")]
     Io(#[from] std::io::Error),
@@ -464,6 +480,9 @@ pub async fn serve(
     config: DaemonConfig,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<(), DaemonError> {
+    if config.token.as_deref().is_some_and(|t| t.trim().is_empty()) {
+        return Err(DaemonError::EmptyToken);
+    }
     if !config.listen.ip().is_loopback() && config.token.is_none() {
         return Err(DaemonError::NeedsToken(config.listen));
     }

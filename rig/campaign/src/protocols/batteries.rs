@@ -201,7 +201,12 @@ impl Battery {
                 let commands = match &raw.commands_deg {
                     None => vec![30.0, 60.0, 90.0],
                     Some(v) => {
-                        list_within_limit(check, &key("commands_deg"), v.span(), v.get_ref().len())?;
+                        list_within_limit(
+                            check,
+                            &key("commands_deg"),
+                            v.span(),
+                            v.get_ref().len(),
+                        )?;
                         if v.get_ref().is_empty()
                             || v.get_ref().iter().any(|c| !(*c > 0.0 && *c <= 180.0))
                         {
