@@ -509,3 +509,54 @@ fn a_web_page_cannot_submit_or_cancel() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("the token is empty"));
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn idle_and_slow_clients_do_not_hold_the_daemon() {
+    let dir = scratch("idle");
+    let d = daemon(&dir.join("runs"), &["--header-timeout-s", "1"]);
+    let address = d.url.trim_start_matches("http://").to_string();
+    // A thousand sockets opened and left silent.
+    let idle: Vec<TcpStream> = (0..1000)
+        .map(|_| TcpStream::connect(&address).unwrap())
+        .collect();
+    let started = std::time::Instant::now();
+    let (status, health) = get(&format!("{}/health", d.url));
+    let took = started.elapsed();
+    assert_eq!(status, 200, "{health}");
+    eprintln!("/health with 1000 idle sockets open: {took:?}");
+    // A client that sends half a header and stops is cut off after the
+    // header deadline; so is each idle socket.
+    let mut slow = TcpStream::connect(&address).unwrap();
+    slow.set_read_timeout(Some(Duration::from_secs(30)))
+        .unwrap();
+    slow.write_all(b"GET /health HTTP/1.1\r\nHost: x\r\n")
+        .unwrap();
+    let mut rest = Vec::new();
+    let closed = slow.read_to_end(&mut rest);
+    assert!(
+        closed.is_ok(),
+        "the slow client was not cut off: {closed:?}"
+    );
+    for mut s in idle.into_iter().take(10) {
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        let mut buf = Vec::new();
+        assert!(
+            s.read_to_end(&mut buf).is_ok(),
+            "an idle socket stayed open"
+        );
+    }
+    // A body announced far over the limit is refused before it is sent.
+    let mut big = TcpStream::connect(&address).unwrap();
+    big.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    big.write_all(
+        format!("POST /campaigns HTTP/1.1\r\nHost: {address}\r\nContent-Type: application/json\r\nContent-Length: 1000000000\r\n\r\n{{").as_bytes(),
+    )
+    .unwrap();
+    let mut answer = [0u8; 512];
+    let n = big.read(&mut answer).unwrap();
+    let answer = String::from_utf8_lossy(&answer[..n]);
+    assert!(answer.starts_with("HTTP/1.1 413"), "{answer}");
+    let (status, _) = get(&format!("{}/health", d.url));
+    assert_eq!(status, 200, "still serving");
+    std::fs::remove_dir_all(dir).ok();
+}

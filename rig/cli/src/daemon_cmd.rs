@@ -30,6 +30,10 @@ pub struct DaemonArgs {
     /// Directories submitted paths may be in (default: the current one).
     #[arg(long)]
     allow: Vec<PathBuf>,
+    /// Seconds a client has to send a request's headers after it connects
+    /// or after its last answer (slow or idle connections are closed).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
+    header_timeout_s: u64,
 }
 
 /// Where the daemon is.
@@ -90,6 +94,7 @@ pub fn daemon(args: DaemonArgs) -> Result<ExitCode> {
         token: args.token,
         allowed,
         base: std::env::current_dir()?,
+        header_timeout: std::time::Duration::from_secs(args.header_timeout_s),
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

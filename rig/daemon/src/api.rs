@@ -6,8 +6,6 @@
 //! allowed directories, and every bad request gets a 4xx JSON error.
 
 use crate::jobs::{self, Inner, Job, Shared, State};
-use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::extract::{DefaultBodyLimit, Path as UrlPath, Query, Request, State as AppState};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::middleware::{self, Next};
@@ -29,6 +27,9 @@ use std::time::{Duration, SystemTime};
 /// Largest request body, bytes.
 pub const BODY_LIMIT: usize = 256 * 1024;
 
+/// How long a submission's body may take to arrive.
+pub const BODY_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// How to run the daemon.
 #[derive(Debug, Clone)]
 pub struct DaemonConfig {
@@ -42,6 +43,9 @@ pub struct DaemonConfig {
     pub allowed: Vec<PathBuf>,
     /// What relative paths (and the default station) are relative to.
     pub base: PathBuf,
+    /// How long a client has to send a request's headers
+    /// ([`crate::listen::HEADER_TIMEOUT`] by default).
+    pub header_timeout: Duration,
 }
 
 #[derive(Clone)]
@@ -80,6 +84,22 @@ async fn auth(AppState(app): AppState<App>, request: Request, next: Next) -> Res
 /// daemon's consent (it gives none: there are no CORS headers).
 async fn browser_guard(request: Request, next: Next) -> Response {
     let method = request.method().clone();
+    // A body announced over the limit is refused before a byte of it is
+    // waited for.
+    let announced = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<u64>().ok());
+    if announced.is_some_and(|n| n > BODY_LIMIT as u64) {
+        return error(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!(
+                "the body announces {} bytes: at most {BODY_LIMIT}",
+                announced.unwrap_or(0)
+            ),
+        );
+    }
     if matches!(
         method,
         axum::http::Method::GET | axum::http::Method::HEAD | axum::http::Method::OPTIONS
@@ -193,10 +213,27 @@ impl App {
     }
 }
 
-async fn submit(AppState(app): AppState<App>, body: Result<Bytes, BytesRejection>) -> Response {
-    let body = match body {
-        Ok(b) => b,
-        Err(e) => return error(e.status(), format!("request body: {}", e.body_text())),
+async fn submit(AppState(app): AppState<App>, request: Request) -> Response {
+    // The body must arrive whole, and within its deadline: a client that
+    // announces a body and sends it a byte at a time is cut off.
+    let read = axum::body::to_bytes(request.into_body(), BODY_LIMIT);
+    let body = match tokio::time::timeout(BODY_TIMEOUT, read).await {
+        Ok(Ok(b)) => b,
+        Ok(Err(e)) => {
+            return error(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                format!("request body: {e} (at most {BODY_LIMIT} bytes)"),
+            );
+        }
+        Err(_) => {
+            return error(
+                StatusCode::REQUEST_TIMEOUT,
+                format!(
+                    "request body: not all there within {} s",
+                    BODY_TIMEOUT.as_secs()
+                ),
+            );
+        }
     };
     let request: Submit = match serde_json::from_slice(&body) {
         Ok(r) => r,
@@ -521,18 +558,17 @@ pub async fn serve(
     };
     jobs::schedule(&shared);
     let stopping = shared.clone();
-    axum::serve(listener, router(app))
-        .with_graceful_shutdown(async move {
-            shutdown.await;
-            stopping.lock().expect("daemon lock").shut_down();
-            let _ = writeln!(
-                std::io::stderr(),
-                "rig daemon: stopping: running campaigns stop safely and resume on restart"
-            );
-            while stopping.lock().expect("daemon lock").running > 0 {
-                tokio::time::sleep(Duration::from_millis(20)).await;
-            }
-        })
-        .await?;
+    crate::listen::serve(listener, router(app), config.header_timeout, async move {
+        shutdown.await;
+        stopping.lock().expect("daemon lock").shut_down();
+        let _ = writeln!(
+            std::io::stderr(),
+            "rig daemon: stopping: running campaigns stop safely and resume on restart"
+        );
+        while stopping.lock().expect("daemon lock").running > 0 {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await?;
     Ok(())
 }

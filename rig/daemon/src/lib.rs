@@ -7,8 +7,10 @@
 //!
 //! - [`jobs`]: jobs, their persistence, device locks and the scheduler.
 //! - [`api`]: the HTTP routes, authentication, limits and JSON errors.
+//! - [`listen`]: the socket: header and idle deadlines, a connection cap.
 
 pub mod api;
 pub mod jobs;
+pub mod listen;
 
 pub use api::{DaemonConfig, serve};

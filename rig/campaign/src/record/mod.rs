@@ -112,6 +112,10 @@ impl Journal {
         if !path.is_file() {
             return Err(RecordError::NotARun(dir.to_path_buf()));
         }
+        // The tip first: a writer appends a line before it moves the tip,
+        // so a tip read before the journal is never ahead of it, even while
+        // a run is being written.
+        let tip = lock::recorded_tip(dir);
         let bytes = std::fs::read(&path).map_err(|source| RecordError::Io {
             path: path.clone(),
             source,
@@ -119,9 +123,12 @@ impl Journal {
         let journal = Self::parse(&path, &bytes)?;
         // Lines cut from the end leave a journal shorter than the tip its
         // writers recorded in the lock file.
-        if let Some(tip) = lock::recorded_tip(dir) {
-            match journal.entries.get(tip.seq as usize - 1) {
-                None if tip.seq > 0 => {
+        if let Some(tip) = tip.filter(|t| t.seq > 0) {
+            match usize::try_from(tip.seq - 1)
+                .ok()
+                .and_then(|i| journal.entries.get(i))
+            {
+                None => {
                     return Err(RecordError::Truncated {
                         path,
                         lines: journal.entries.len() as u64,
@@ -135,7 +142,7 @@ impl Journal {
                         fault: chain::LineFault::Tip,
                     });
                 }
-                _ => {}
+                Some(_) => {}
             }
         }
         Ok(journal)
