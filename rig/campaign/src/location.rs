@@ -85,7 +85,7 @@ pub fn key_at(text: &str, span: &Range<usize>) -> Option<String> {
 /// when its own text does not say.
 pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> (LineColumn, String) {
     let span = e.span().unwrap_or(0..0);
-    let message = e.message().trim().replace('\n', " ");
+    let message = with_suggestion(&e.message().trim().replace('\n', " "));
     let message = match key_at(text, &span) {
         Some(key) if !message.contains('`') || message.starts_with("invalid") => {
             format!("{key}: {message}")
@@ -95,9 +95,65 @@ pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> (LineColumn, Stri
     (LineColumn::of_span(text, &span), message)
 }
 
+/// Edit distance between two short names (Levenshtein).
+fn distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let above = row[j + 1];
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != *cb));
+            diagonal = above;
+        }
+    }
+    row[b.len()]
+}
+
+/// serde's "unknown field `trails`, expected one of `kind`, …" with the
+/// nearest valid key named first: "… did you mean `trials`?".
+fn with_suggestion(message: &str) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message.to_string();
+    };
+    let Some((given, expected)) = rest.split_once('`') else {
+        return message.to_string();
+    };
+    let nearest = expected
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|k| (distance(given, k), k))
+        .min();
+    match nearest {
+        // Within a third of the name's length: a slip, not another word.
+        Some((d, k)) if d > 0 && d <= given.chars().count().div_ceil(3).max(1) => {
+            format!(
+                "unknown field `{given}`: did you mean `{k}`? ({})",
+                expected.trim_start_matches(", ").trim()
+            )
+        }
+        _ => message.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_misspelled_key_gets_the_nearest_one() {
+        let m = with_suggestion("unknown field `trails`, expected one of `kind`, `name`, `trials`");
+        assert!(
+            m.starts_with("unknown field `trails`: did you mean `trials`?"),
+            "{m}"
+        );
+        let m = with_suggestion("unknown field `colour`, expected one of `name`, `seed`");
+        assert_eq!(m, "unknown field `colour`, expected one of `name`, `seed`");
+    }
 
     #[test]
     fn finds_the_key_of_a_value() {

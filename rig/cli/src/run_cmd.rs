@@ -180,9 +180,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         visible: !args.quiet && std::io::stderr().is_terminal(),
     };
     eprintln!(
-        "rig run: {} ({} protocols) on station {}{}, seed {seed}",
+        "rig run: {} ({}) on station {}{}, seed {seed}",
         campaign.name,
-        campaign.protocols.len(),
+        crate::table::count(campaign.protocols.len(), "protocol"),
         station.name,
         if virtual_time { ", virtual time" } else { "" }
     );
@@ -405,10 +405,10 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         }
         let steps: usize = campaign.protocols.iter().map(|p| p.spec.steps()).sum();
         println!(
-            "{}: campaign {} is valid: {} protocols, {steps} trials or points",
+            "{}: campaign {} is valid: {}, {steps} trials or points",
             args.file.display(),
             campaign.name,
-            campaign.protocols.len()
+            crate::table::count(campaign.protocols.len(), "protocol")
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -78,3 +78,12 @@ mod tests {
         );
     }
 }
+
+/// `1 protocol`, `3 protocols`.
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}

@@ -457,7 +457,14 @@ pub fn write_report(
     });
     written.push(Artifact {
         path: page,
-        summary: format!("the same as one page, {} figures inline", figures.len()),
+        summary: format!(
+            "the same as one page, {} inline",
+            if figures.len() == 1 {
+                "1 figure".to_string()
+            } else {
+                format!("{} figures", figures.len())
+            }
+        ),
     });
     Ok(written)
 }

@@ -40,7 +40,7 @@ pub struct RawBattery {
     step_from_deg: Option<Spanned<f64>>,
     step_deg: Option<Spanned<f64>>,
     hold_s: Option<Spanned<f64>>,
-    ttest: Option<bool>,
+    ttest: Option<Spanned<bool>>,
     leg_gains: Option<Spanned<Vec<i64>>>,
     steering_gains: Option<Spanned<Vec<i64>>>,
     tail_gains: Option<Spanned<Vec<i64>>>,
@@ -68,6 +68,23 @@ impl BatteryKind {
             BatteryKind::ClosedLoop => "closed-loop-battery",
             BatteryKind::FreeFall => "free-fall",
             BatteryKind::TailStep => "tail-step",
+        }
+    }
+
+    /// The parameters of this kind beside `name`, `trials` and the gains.
+    pub fn parameters(self) -> &'static [&'static str] {
+        match self {
+            BatteryKind::OpenLoop => &["leg_hz", "run_s", "actuation_s", "tail_reset_deg", "ttest"],
+            BatteryKind::FreeFall => &["actuation_s", "tail_reset_deg"],
+            BatteryKind::ClosedLoop => &[
+                "leg_hz",
+                "run_s",
+                "control_s",
+                "commands_deg",
+                "tail_reset_deg",
+                "max_rms_error_deg",
+            ],
+            BatteryKind::TailStep => &["step_from_deg", "step_deg", "hold_s"],
         }
     }
 
@@ -110,6 +127,45 @@ impl Battery {
         raw: RawBattery,
     ) -> Result<Self, FixtureError> {
         let key = |k: &str| format!("protocol[{index}].{k}");
+        // A key of another kind is an error, not silently ignored.
+        let given: [(&str, Option<std::ops::Range<usize>>); 11] = [
+            ("leg_hz", raw.leg_hz.as_ref().map(Spanned::span)),
+            ("run_s", raw.run_s.as_ref().map(Spanned::span)),
+            ("actuation_s", raw.actuation_s.as_ref().map(Spanned::span)),
+            ("control_s", raw.control_s.as_ref().map(Spanned::span)),
+            ("commands_deg", raw.commands_deg.as_ref().map(Spanned::span)),
+            (
+                "tail_reset_deg",
+                raw.tail_reset_deg.as_ref().map(Spanned::span),
+            ),
+            (
+                "step_from_deg",
+                raw.step_from_deg.as_ref().map(Spanned::span),
+            ),
+            ("step_deg", raw.step_deg.as_ref().map(Spanned::span)),
+            ("hold_s", raw.hold_s.as_ref().map(Spanned::span)),
+            ("ttest", raw.ttest.as_ref().map(Spanned::span)),
+            (
+                "max_rms_error_deg",
+                raw.max_rms_error_deg.as_ref().map(Spanned::span),
+            ),
+        ];
+        let takes = kind.parameters();
+        for (k, span) in given {
+            if let Some(span) = span
+                && !takes.contains(&k)
+            {
+                return Err(check.invalid(
+                    span,
+                    format!(
+                        "{} is not a parameter of {} protocols: they take {} (and name, trials and the gains)",
+                        key(k),
+                        kind.name(),
+                        takes.join(", ")
+                    ),
+                ));
+            }
+        }
         let not_for = |k: &str, span: Option<std::ops::Range<usize>>| -> Result<(), FixtureError> {
             match span {
                 Some(span) => Err(check.invalid(
@@ -130,7 +186,10 @@ impl Battery {
             )?,
             tail: gains(check, &key("tail_gains"), &raw.tail_gains, defaults.tail)?,
         };
-        let ttest = raw.ttest.unwrap_or(kind == BatteryKind::OpenLoop);
+        let ttest = raw
+            .ttest
+            .as_ref()
+            .map_or(kind == BatteryKind::OpenLoop, |t| *t.get_ref());
         let min_trials = if ttest { 2 } else { 1 };
         let why = if ttest {
             " (a t-test needs at least 2 trials per condition)"
