@@ -95,6 +95,10 @@ fn a_port_that_does_not_exist_is_named_with_a_hint() {
         "{stderr}"
     );
     assert!(stderr.contains("plugged in"), "{stderr}");
+    assert!(
+        stderr.contains("the robot's radio"),
+        "names the device: {stderr}"
+    );
     assert!(!stderr.contains("panicked"));
     std::fs::remove_dir_all(dir).ok();
 }

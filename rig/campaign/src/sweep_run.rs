@@ -37,7 +37,10 @@ async fn connect_dyno(station: &Station, seed: u64) -> Result<Dsp6001<BoxedStrea
             tokio::spawn(serve_dyno(bench, twin, *faults));
             Box::new(host)
         }
-        DynoLocation::Serial(port) => Box::new(open_serial(&port.port, port.baud)?),
+        DynoLocation::Serial(port) => Box::new(
+            open_serial(&port.port, port.baud)
+                .map_err(|e| RunError::Station(format!("the dynamometer controller: {e}")))?,
+        ),
     };
     Ok(Dsp6001::new(stream, DynoLink::default()))
 }

@@ -104,7 +104,10 @@ impl<'a> Bench<'a> {
                 let robot = match self.serial_robot.take() {
                     Some(r) => r,
                     None => {
-                        let stream: BoxedStream = Box::new(open_serial(&port.port, port.baud)?);
+                        let stream: BoxedStream =
+                            Box::new(open_serial(&port.port, port.baud).map_err(|e| {
+                                RunError::Station(format!("the robot's radio: {e}"))
+                            })?);
                         ImageprocRobot::new(stream, link(role))
                     }
                 };

@@ -267,9 +267,17 @@ pub fn watch(args: OneJobArgs) -> Result<ExitCode> {
     if let Some(a) = args.client.auth() {
         request = request.header("Authorization", &a);
     }
-    let response = request.call().map_err(|e| args.client.no_daemon(e))?;
+    let mut response = request.call().map_err(|e| args.client.no_daemon(e))?;
     if !response.status().is_success() {
-        bail!("daemon: campaign {id}: {}", response.status());
+        // The daemon's own words, as rig status and rig cancel give them.
+        let text = response.body_mut().read_to_string().unwrap_or_default();
+        let value: Value = serde_json::from_str(&text).unwrap_or_default();
+        bail!(
+            "daemon: {}",
+            value["error"]
+                .as_str()
+                .map_or_else(|| response.status().to_string(), String::from)
+        );
     }
     let mut last = String::new();
     for line in BufReader::new(response.into_body().into_reader()).lines() {

@@ -373,6 +373,27 @@ fn print_summary(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A warning for each serial port of `station` this machine does not have:
+/// not an error, so a lab's station can be checked on a laptop.
+fn warn_absent_ports(station: &Station) {
+    use rig_campaign::station::{DynoLocation, RobotLocation};
+    let mut ports = Vec::new();
+    if let Some(RobotLocation::Serial(p)) = station.robot.as_ref().map(|r| &r.location) {
+        ports.push(("robot.port", p.port.clone()));
+    }
+    if let Some(DynoLocation::Serial(p)) = station.dynamometer.as_ref().map(|d| &d.location) {
+        ports.push(("dynamometer.port", p.port.clone()));
+    }
+    for (key, port) in ports {
+        if !std::path::Path::new(&port).exists() {
+            eprintln!(
+                "warning: {}: {key} = {port:?} is not on this machine (plug it in before rig run; ls /dev/ttyUSB* /dev/ttyACM* lists ports)",
+                station.source.display()
+            );
+        }
+    }
+}
+
 /// Validate a campaign or station file without running it.
 pub fn check(args: CheckArgs) -> Result<ExitCode> {
     // Read as every fixture is (a regular file, capped in size), and told
@@ -383,6 +404,7 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
     });
     if is_station {
         let station = load_station(&args.file)?;
+        warn_absent_ports(&station);
         println!(
             "{}: station {} is valid ({}{})",
             args.file.display(),
@@ -401,7 +423,11 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
     } else {
         let campaign = load_campaign(&args.file)?;
         if let Some(station) = &campaign.station {
-            load_station(station).context("loading the campaign's station")?;
+            let station = load_station(station).context("loading the campaign's station")?;
+            warn_absent_ports(&station);
+            campaign
+                .check_station(&station)
+                .map_err(anyhow::Error::msg)?;
         }
         let steps: usize = campaign.protocols.iter().map(|p| p.spec.steps()).sum();
         println!(

@@ -148,6 +148,38 @@ async fn browser_guard(request: Request, next: Next) -> Response {
     next.run(request).await
 }
 
+/// Every error the routes give is a JSON error: a refusal axum writes
+/// itself (a path or query that cannot be decoded, say) as plain text is
+/// rewrapped as `{"error": "<its text>"}`.
+async fn errors_as_json(request: Request, next: Next) -> Response {
+    let response = next.run(request).await;
+    let status = response.status();
+    let is_json = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|t| t.starts_with("application/json") || t.starts_with("text/event-stream"));
+    if !(status.is_client_error() || status.is_server_error()) || is_json {
+        return response;
+    }
+    let text = axum::body::to_bytes(response.into_body(), 64 * 1024)
+        .await
+        .map(|b| String::from_utf8_lossy(&b).trim().to_string())
+        .unwrap_or_default();
+    let reason = status
+        .canonical_reason()
+        .unwrap_or("refused")
+        .to_lowercase();
+    error(
+        status,
+        if text.is_empty() {
+            reason
+        } else {
+            format!("{reason}: {text}")
+        },
+    )
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Submit {
@@ -315,7 +347,7 @@ async fn submit(AppState(app): AppState<App>, request: Request) -> Response {
         campaign_file,
         station_file,
         campaign: campaign.name.clone(),
-        devices: jobs::devices(&station),
+        devices: jobs::devices(&station, &campaign),
         submitted_utc: utc_iso(SystemTime::now()),
         started_utc: None,
         finished_utc: None,
@@ -343,12 +375,15 @@ fn find(app: &App, id: &str) -> Result<Job, Response> {
         .jobs
         .get(id)
         .cloned()
-        .ok_or_else(|| {
-            error(
-                StatusCode::NOT_FOUND,
-                format!("no campaign {id:?}: GET /campaigns lists them"),
-            )
-        })
+        .ok_or_else(|| unknown_id(id))
+}
+
+/// The one answer for an id the daemon does not know, on every route.
+fn unknown_id(id: &str) -> Response {
+    error(
+        StatusCode::NOT_FOUND,
+        format!("no campaign {id:?}: GET /campaigns (or rig status) lists them"),
+    )
 }
 
 async fn show(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> Response {
@@ -368,7 +403,7 @@ async fn cancel(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> R
         .is_some_and(|j| j.state == State::Queued);
     let state = app.shared.lock().expect("daemon lock").cancel(&id);
     match state {
-        None => error(StatusCode::NOT_FOUND, format!("no campaign {id:?}")),
+        None => unknown_id(&id),
         Some(State::Running) => (StatusCode::ACCEPTED, Json(json!({"id": id, "state": "cancelling", "note": "the robot is stopped and the brake released before it reports cancelled"}))).into_response(),
         Some(State::Cancelled) if was_queued => Json(json!({"id": id, "state": "cancelled"})).into_response(),
         Some(state) => error(
@@ -490,6 +525,7 @@ fn router(app: App) -> Router {
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(middleware::from_fn_with_state(app.clone(), auth))
         .layer(middleware::from_fn(browser_guard))
+        .layer(middleware::from_fn(errors_as_json))
         .with_state(app)
 }
 

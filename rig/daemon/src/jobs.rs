@@ -83,20 +83,26 @@ pub struct Job {
     pub campaign_sha256: Option<String>,
 }
 
-/// The devices a station's jobs contend for.
-pub fn devices(station: &Station) -> Vec<String> {
+/// The devices of `station` that `campaign` uses, which its job holds while
+/// it runs (a dyno sweep alone leaves the robot free).
+pub fn devices(station: &Station, campaign: &rig_campaign::Campaign) -> Vec<String> {
     let mut out = Vec::new();
     let source = station
         .source
         .canonicalize()
         .unwrap_or_else(|_| station.source.clone());
-    if let Some(r) = &station.robot {
+    let robot = campaign.protocols.iter().any(|p| p.spec.needs_robot());
+    let dyno = campaign
+        .protocols
+        .iter()
+        .any(|p| matches!(p.spec, rig_campaign::plan::ProtocolSpec::DynoSweep(_)));
+    if let Some(r) = station.robot.as_ref().filter(|_| robot) {
         out.push(match &r.location {
             RobotLocation::Serial(p) => format!("serial:{}", p.port),
             RobotLocation::Emulated { .. } => format!("emulated:{}:robot", source.display()),
         });
     }
-    if let Some(d) = &station.dynamometer {
+    if let Some(d) = station.dynamometer.as_ref().filter(|_| dyno) {
         out.push(match &d.location {
             DynoLocation::Serial(p) => format!("serial:{}", p.port),
             DynoLocation::Emulated { .. } => format!("emulated:{}:dynamometer", source.display()),

@@ -23,6 +23,9 @@ pub const HEADER_TIMEOUT: Duration = Duration::from_secs(10);
 /// sockets, and each connection costs a few kilobytes.
 pub const MAX_CONNECTIONS: usize = 4096;
 
+/// The most bytes of request line and headers a connection buffers.
+pub const MAX_HEADER_BYTES: usize = 32 * 1024;
+
 /// Serve `router` on `listener` until `stop` resolves, giving each client
 /// `header_timeout` to send a request's headers.
 pub async fn serve(
@@ -57,6 +60,10 @@ pub async fn serve(
             let connection = hyper::server::conn::http1::Builder::new()
                 .timer(TokioTimer::new())
                 .header_read_timeout(header_timeout)
+                // A request's line and headers fit in 32 KiB and 100
+                // headers, or it is refused (431) before it is buffered.
+                .max_buf_size(MAX_HEADER_BYTES)
+                .max_headers(100)
                 .serve_connection(TokioIo::new(stream), service);
             let _ = connection.await;
             drop(permit);

@@ -43,12 +43,14 @@ fn describe(port: &str, e: tokio_serial::Error) -> TransportError {
     use tokio_serial::ErrorKind;
     let hint = match e.kind {
         ErrorKind::NoDevice | ErrorKind::Io(std::io::ErrorKind::NotFound) => {
-            " (is the radio plugged in? list ports with: ls /dev/ttyUSB* /dev/ttyACM*)"
+            " (is it plugged in? list ports with: ls /dev/ttyUSB* /dev/ttyACM*)"
         }
         ErrorKind::Io(std::io::ErrorKind::PermissionDenied) => {
             " (add your user to the dialout group: sudo usermod -aG dialout $USER, then log in again)"
         }
-        ErrorKind::InvalidInput => " (check the baud rate: the lab's radios use 57600 or 230400)",
+        ErrorKind::InvalidInput => {
+            " (check the baud rate: the lab's radios use 57600 or 230400, a DSP6001 controller 19200)"
+        }
         _ => "",
     };
     let reason = match e.kind {
