@@ -41,7 +41,7 @@ pub enum FixtureError {
 }
 
 /// The reason without Rust's "(os error N)" suffix.
-fn reason(error: &std::io::Error) -> String {
+pub(crate) fn reason(error: &std::io::Error) -> String {
     let text = error.to_string();
     match text.find(" (os error") {
         Some(i) => text[..i].to_lowercase(),
@@ -49,7 +49,7 @@ fn reason(error: &std::io::Error) -> String {
     }
 }
 
-fn read_hint(error: &std::io::Error) -> &'static str {
+pub(crate) fn read_hint(error: &std::io::Error) -> &'static str {
     match error.kind() {
         std::io::ErrorKind::NotFound => {
             " (check the path; relative paths in a file are relative to that file)"
@@ -268,9 +268,14 @@ impl Checker<'_> {
             } else {
                 "greater than"
             };
+            let upper = if max < f64::MAX {
+                format!(" and at most {max}")
+            } else {
+                " (and finite)".to_string()
+            };
             Err(self.invalid(
                 value.span(),
-                format!("{key} = {v} is out of range: must be {lower} {min} and at most {max}"),
+                format!("{key} = {v} is out of range: must be {lower} {min}{upper}"),
             ))
         }
     }
@@ -306,12 +311,28 @@ pub fn read(path: &Path) -> Result<String, FixtureError> {
     }
     // Capped while reading too: the file may have grown (or been swapped)
     // since it was looked at.
-    let mut text = String::new();
-    std::io::Read::read_to_string(
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
         &mut std::io::Read::take(std::fs::File::open(path).map_err(fail)?, MAX_FILE_BYTES + 1),
-        &mut text,
+        &mut bytes,
     )
     .map_err(fail)?;
+    let text = match String::from_utf8(bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            let good = e.utf8_error().valid_up_to();
+            let bytes = e.into_bytes();
+            let before = String::from_utf8_lossy(&bytes[..good]);
+            return Err(FixtureError::Invalid {
+                path: path.to_path_buf(),
+                at: LineColumn::of_offset(&before, good),
+                message: format!(
+                    "byte 0x{:02x} is not UTF-8 text: save the file as UTF-8",
+                    bytes[good]
+                ),
+            });
+        }
+    };
     if text.len() as u64 > MAX_FILE_BYTES {
         return Err(fail(std::io::Error::other(format!(
             "grew over the limit of {MAX_FILE_BYTES} bytes while it was read"

@@ -234,9 +234,18 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
     for (i, item) in items.into_iter().enumerate() {
         let at = item.span();
         let item_name_span = item.get_ref().get("name").map(|n| n.span());
-        let kind = match item.get_ref().get("kind").map(|k| k.get_ref()) {
-            Some(DeValue::String(s)) => s.to_string(),
-            _ => {
+        let kind = match item.get_ref().get("kind").map(|k| (k.span(), k.get_ref())) {
+            Some((_, DeValue::String(s))) => s.to_string(),
+            Some((span, _)) => {
+                return Err(check.invalid(
+                    span,
+                    format!(
+                        "protocol[{i}].kind must be a string: give one of {}",
+                        KINDS.join(", ")
+                    ),
+                ));
+            }
+            None => {
                 return Err(check.invalid(
                     at,
                     format!(

@@ -258,6 +258,40 @@ fn serial(
 const DEFAULT_ROBOT: &str = "../robots/taylroach.toml";
 const DEFAULT_MOTOR: &str = "../motors/didel-superslicks-7mm.toml";
 
+/// A file the station names that cannot be read, told at the key that
+/// names it (or, for a default, at the role's table) so the station's own
+/// line and key are in the message.
+fn located(
+    check: &Checker,
+    e: FixtureError,
+    key_span: Option<std::ops::Range<usize>>,
+    table_span: std::ops::Range<usize>,
+    key: &str,
+) -> FixtureError {
+    match e {
+        FixtureError::Read { path, error } => match key_span {
+            Some(span) => check.invalid(
+                span,
+                format!(
+                    "{key}: {}: cannot read: {}{}",
+                    path.display(),
+                    crate::fixtures::reason(&error),
+                    crate::fixtures::read_hint(&error)
+                ),
+            ),
+            None => check.invalid(
+                table_span,
+                format!(
+                    "{key} is not given, and its default {} cannot be read ({}): give {key} = \"path/to/file.toml\"",
+                    path.display(),
+                    crate::fixtures::reason(&error)
+                ),
+            ),
+        },
+        other => other,
+    }
+}
+
 fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotRole, FixtureError> {
     let location = match raw.kind.get_ref().as_str() {
         "emulated" => {
@@ -301,7 +335,15 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
         path,
         Path::new(raw.robot.as_ref().map_or(DEFAULT_ROBOT, |r| r.get_ref())),
     );
-    let robot = load_robot(&robot_file, None)?;
+    let robot = load_robot(&robot_file, None).map_err(|e| {
+        located(
+            check,
+            e,
+            raw.robot.as_ref().map(|r| r.span()),
+            raw.kind.span(),
+            "robot.robot",
+        )
+    })?;
     let (layout, layout_source) = match &raw.layout {
         None => (
             Layout::builtin("taylroach-v1").expect("shipped"),
@@ -311,10 +353,20 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
             let name = l.get_ref();
             if Layout::builtin(name).is_some() {
                 (load_layout(name)?, LayoutSource::Builtin(name.clone()))
+            } else if !name.ends_with(".toml") {
+                return Err(check.invalid(
+                    l.span(),
+                    format!(
+                        "robot.layout = {name:?} is no shipped layout: give one of {} or a descriptor file (.toml)",
+                        Layout::builtin_names().join(", ")
+                    ),
+                ));
             } else {
                 let file = relative_to(path, Path::new(name));
                 (
-                    load_layout(&file.display().to_string())?,
+                    load_layout(&file.display().to_string()).map_err(|e| {
+                        located(check, e, Some(l.span()), raw.kind.span(), "robot.layout")
+                    })?,
                     LayoutSource::File(file),
                 )
             }
@@ -361,7 +413,15 @@ fn dyno_role(check: &Checker, path: &Path, raw: &RawDynoRole) -> Result<DynoRole
                 path,
                 Path::new(raw.motor.as_ref().map_or(DEFAULT_MOTOR, |m| m.get_ref())),
             );
-            let motor = load_motor(&motor_file)?;
+            let motor = load_motor(&motor_file).map_err(|e| {
+                located(
+                    check,
+                    e,
+                    raw.motor.as_ref().map(|m| m.span()),
+                    raw.kind.span(),
+                    "dynamometer.motor",
+                )
+            })?;
             if motor.electrical.is_none() {
                 let span = raw.motor.as_ref().map_or(raw.kind.span(), |m| m.span());
                 return Err(check.invalid(
