@@ -34,10 +34,83 @@ fn every_malformed_file_gets_one_located_line_and_exit_2() {
             located || line.contains("cannot read"),
             "{file}: no location in {line}"
         );
-        // The same file given to rig run fails the same way.
-        let (run_code, _, run_err) = rig(&["run", &path, "--out", "/tmp/rig-malformed-never"]);
-        assert_eq!(run_code, 2, "{file}: {run_err}");
+        // The same file given to rig run fails the same way, here with its
+        // address space limited to 1 GiB (bash's ulimit -v, in KiB): no
+        // input may need more, and none may abort.
+        let limited = std::process::Command::new("bash")
+            .args([
+                "-c",
+                "ulimit -v 1048576 && exec \"$0\" run \"$1\" --out /tmp/rig-malformed-never",
+                env!("CARGO_BIN_EXE_rig"),
+                &path,
+            ])
+            .current_dir(ROOT)
+            .output()
+            .unwrap();
+        let run_err = String::from_utf8_lossy(&limited.stderr);
+        assert_eq!(limited.status.code(), Some(2), "{file}: {run_err}");
+        assert!(!run_err.contains("memory allocation"), "{file}: {run_err}");
     }
+    // The most any of these runs held in memory (the peak resident set of
+    // every child this test waited for).
+    let peak_kib = nix::sys::resource::getrusage(nix::sys::resource::UsageWho::RUSAGE_CHILDREN)
+        .unwrap()
+        .max_rss();
+    eprintln!("peak resident memory of rig over the corpus: {peak_kib} KiB");
+    assert!(
+        peak_kib < 100 * 1024,
+        "rig's resident memory reached {peak_kib} KiB on a malformed file (limit 100 MiB)"
+    );
+}
+
+#[test]
+fn special_files_are_refused_without_being_read() {
+    let dir = std::env::temp_dir().join(format!("rig-special-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("pipe.toml");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    for (what, file) in [
+        ("/dev/zero", "/dev/zero".to_string()),
+        ("a FIFO", fifo.display().to_string()),
+        ("a folder", dir.display().to_string()),
+    ] {
+        // As a campaign, and as a station a campaign names.
+        let campaign = dir.join("c.toml");
+        std::fs::write(
+            &campaign,
+            format!("name = \"c\"\nstation = {file:?}\n[[protocol]]\nkind = \"free-fall\"\n"),
+        )
+        .unwrap();
+        for target in [file.clone(), campaign.display().to_string()] {
+            let mut child = rig_command()
+                .args(["check", &target])
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            // A FIFO nobody writes would block a reader forever.
+            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+            let status = loop {
+                if let Some(status) = child.try_wait().unwrap() {
+                    break status;
+                }
+                if std::time::Instant::now() > deadline {
+                    let _ = child.kill();
+                    panic!("{what}: rig check {target} hung");
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            };
+            let mut stderr = String::new();
+            std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+            assert_eq!(status.code(), Some(2), "{what}: {stderr}");
+            assert!(stderr.contains("not a regular file"), "{what}: {stderr}");
+        }
+    }
+    std::fs::remove_dir_all(dir).ok();
 }
 
 /// Whether the line holds `something.toml:<line>:<column>:`.
