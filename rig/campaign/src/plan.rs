@@ -36,6 +36,8 @@ pub struct Campaign {
     pub text: String,
     /// The station it names, resolved against the file.
     pub station: Option<PathBuf>,
+    /// Where in the file it names it.
+    pub station_at: Option<LineColumn>,
     /// Seed of everything random on an emulated station.
     pub seed: u64,
     /// The protocols, in order.
@@ -119,6 +121,20 @@ pub fn protocol_table<T: for<'de> Deserialize<'de>>(
 }
 
 impl Campaign {
+    /// Load the station the campaign names; an error is told at the
+    /// campaign's `station` key as well as in the station's own words.
+    pub fn load_named_station(&self) -> Option<Result<crate::station::Station, String>> {
+        let path = self.station.as_ref()?;
+        Some(crate::station::load_station(path).map_err(|e| {
+            format!(
+                "{}:{}: station = {:?}: {e}",
+                self.source.display(),
+                self.station_at.unwrap_or(LineColumn { line: 1, column: 1 }),
+                path.display().to_string()
+            )
+        }))
+    }
+
     /// Whether `station` has every device the protocols need; the error
     /// names the protocol, the device and the station.
     pub fn check_station(&self, station: &crate::station::Station) -> Result<(), String> {
@@ -334,6 +350,10 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
         name,
         source: path.to_path_buf(),
         text: text.to_string(),
+        station_at: head
+            .station
+            .as_ref()
+            .map(|s| LineColumn::of_span(text, &s.span())),
         station: head
             .station
             .map(|s| relative_to(path, Path::new(s.get_ref()))),

@@ -151,12 +151,12 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         (Some(file), None) => {
             let campaign = load_campaign(file).context("loading the campaign")?;
-            let station_path = args
-                .station
-                .clone()
-                .or_else(|| campaign.station.clone())
-                .unwrap_or_else(|| default_station(&campaign.source));
-            let station = load_station(&station_path).context("loading the station")?;
+            let station = match (&args.station, campaign.load_named_station()) {
+                (Some(path), _) => load_station(path).context("loading the station")?,
+                (None, Some(named)) => named.map_err(anyhow::Error::msg)?,
+                (None, None) => load_station(&default_station(&campaign.source))
+                    .context("loading the default station")?,
+            };
             let seed = args.seed.unwrap_or(campaign.seed);
             (campaign, station, seed)
         }
@@ -422,8 +422,8 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         );
     } else {
         let campaign = load_campaign(&args.file)?;
-        if let Some(station) = &campaign.station {
-            let station = load_station(station).context("loading the campaign's station")?;
+        if let Some(station) = campaign.load_named_station() {
+            let station = station.map_err(anyhow::Error::msg)?;
             warn_absent_ports(&station);
             campaign
                 .check_station(&station)

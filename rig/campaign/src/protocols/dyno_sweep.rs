@@ -72,7 +72,10 @@ impl DynoSweep {
         let points = |k: &str, v: &Spanned<Vec<f64>>, max: f64| -> Result<Vec<f64>, FixtureError> {
             let list = v.get_ref();
             super::list_within_limit(check, &key(k), v.span(), list.len())?;
-            if list.len() < 2
+            // Three of each: the fit of plateau, knee and no-load speed needs
+            // two readings on each side of the knee, and a point may land on
+            // the knee itself.
+            if list.len() < 3
                 || list
                     .iter()
                     .any(|p| !(p.is_finite() && *p > 0.0 && *p <= max))
@@ -80,7 +83,7 @@ impl DynoSweep {
                 return Err(check.invalid(
                     v.span(),
                     format!(
-                        "{} needs at least 2 points, each above 0 and at most {max}",
+                        "{} needs at least 3 points (the fit needs 2 on each side of the knee, and one may fall on it), each above 0 and at most {max}",
                         key(k)
                     ),
                 ));
