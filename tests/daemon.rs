@@ -560,3 +560,28 @@ fn idle_and_slow_clients_do_not_hold_the_daemon() {
     assert_eq!(status, 200, "still serving");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_job_holds_only_the_devices_its_protocols_use() {
+    let dir = scratch("devices");
+    let d = daemon(&dir.join("runs"), &["--allow", ROOT]);
+    let submit = |campaign: &str| {
+        let (status, job) = post(
+            &format!("{}/campaigns", d.url),
+            json!({"campaign": format!("{ROOT}/{campaign}")}),
+        );
+        assert_eq!(status, 201, "{job}");
+        job["devices"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap().rsplit(':').next().unwrap().to_string())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(submit("protocols/dyno-sweep.toml"), ["dynamometer"]);
+    assert_eq!(
+        submit("tests/campaigns/every-kind.toml"),
+        ["robot", "dynamometer"]
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

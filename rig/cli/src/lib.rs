@@ -112,8 +112,28 @@ pub fn main() -> ExitCode {
 
 /// An error and its causes on one line, outermost first.
 fn one_line(e: &anyhow::Error) -> String {
-    e.chain()
-        .map(|c| c.to_string())
-        .collect::<Vec<_>>()
-        .join(": ")
+    // A cause an outer message already quotes (an error that prints its
+    // source) is said once, not twice.
+    let mut parts: Vec<String> = Vec::new();
+    for cause in e.chain().map(|c| c.to_string()) {
+        if !parts.iter().any(|p| p.contains(&cause)) {
+            parts.push(cause);
+        }
+    }
+    parts.join(": ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[test]
+    fn a_cause_already_quoted_is_said_once() {
+        let io = std::io::Error::from(std::io::ErrorKind::AlreadyExists);
+        let text = io.to_string();
+        let e = anyhow::Error::new(io).context(format!("creating runs/x: {text}"));
+        assert_eq!(one_line(&e), format!("creating runs/x: {text}"));
+        let e = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(one_line(&e), "outer: inner");
+    }
 }
