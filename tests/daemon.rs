@@ -136,26 +136,13 @@ fn a_killed_daemon_resumes_its_campaign_on_restart() {
 /// Send a raw request; the status and body of the answer.
 fn raw(url: &str, method: &str, path: &str, body: &[u8], headers: &str) -> (u16, String) {
     let address = url.trim_start_matches("http://");
-    let mut stream = TcpStream::connect(address).unwrap();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(10)))
-        .unwrap();
-    let head = format!(
+    let mut request = format!(
         "{method} {path} HTTP/1.1\r\nHost: {address}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n{headers}Connection: close\r\n\r\n",
         body.len()
-    );
-    let _ = stream.write_all(head.as_bytes());
-    let _ = stream.write_all(body);
-    let mut answer = Vec::new();
-    let _ = stream.read_to_end(&mut answer);
-    let text = String::from_utf8_lossy(&answer).into_owned();
-    let status = text
-        .split(' ')
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    let body = text.split("\r\n\r\n").nth(1).unwrap_or("").to_string();
-    (status, body)
+    )
+    .into_bytes();
+    request.extend_from_slice(body);
+    send_raw(address, &request)
 }
 
 #[test]

@@ -11,32 +11,9 @@ use common::*;
 
 use serde_json::{Value, json};
 use std::collections::BTreeSet;
-use std::io::{Read, Write};
-use std::net::TcpStream;
 use std::path::Path;
-use std::time::Duration;
 
 const SECRET: &str = "SENTINEL-7f3a9c-DO-NOT-READ";
-
-/// One raw request: status and body of the answer (0 when the connection
-/// was closed without one).
-fn send(address: &str, request: &[u8]) -> (u16, String) {
-    let mut stream = TcpStream::connect(address).unwrap();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(20)))
-        .unwrap();
-    let _ = stream.write_all(request);
-    let mut answer = Vec::new();
-    let _ = stream.read_to_end(&mut answer);
-    let text = String::from_utf8_lossy(&answer).into_owned();
-    let status = text
-        .split(' ')
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    let body = text.split("\r\n\r\n").nth(1).unwrap_or("").to_string();
-    (status, body)
-}
 
 fn request(address: &str, method: &str, path: &str, headers: &str, body: &[u8]) -> Vec<u8> {
     let mut r = format!(
@@ -384,7 +361,7 @@ fn three_hundred_distinct_hostile_requests_get_4xx_and_leak_nothing() {
     assert_eq!(distinct.len(), requests.len(), "a request is repeated");
     assert!(requests.len() >= 300, "{} requests", requests.len());
     for (label, bytes) in &requests {
-        let (status, body) = send(&address, bytes);
+        let (status, body) = send_raw(&address, bytes);
         assert!(
             status == 0 || (400..500).contains(&status),
             "{label}: {status} {body}"
