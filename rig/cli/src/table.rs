@@ -63,6 +63,15 @@ impl Table {
     }
 }
 
+/// `1 protocol`, `3 protocols`.
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -76,14 +85,5 @@ mod tests {
             t.render(),
             "name    value\n--------------\na          1.5\nlonger  -10.25\n"
         );
-    }
-}
-
-/// `1 protocol`, `3 protocols`.
-pub fn count(n: usize, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{n} {noun}s")
     }
 }
