@@ -458,6 +458,25 @@ fn a_web_page_cannot_submit_or_cancel() {
         "Origin: http://evil.example\r\n",
     );
     assert_eq!(status, 403);
+    // A page whose name was re-pointed at 127.0.0.1 (DNS rebinding) sends
+    // its own name as Host, and a matching Origin: refused, reads too.
+    let rebound = |method: &str, path: &str, body: &[u8]| {
+        let mut stream = TcpStream::connect(&address).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(10)))
+            .unwrap();
+        let head = format!(
+            "{method} {path} HTTP/1.1\r\nHost: attacker.example:7878\r\nOrigin: http://attacker.example:7878\r\nSec-Fetch-Site: same-origin\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+            body.len()
+        );
+        stream.write_all(head.as_bytes()).unwrap();
+        stream.write_all(body).unwrap();
+        let mut answer = String::new();
+        let _ = stream.read_to_string(&mut answer);
+        answer.split(' ').nth(1).unwrap().parse::<u16>().unwrap()
+    };
+    assert_eq!(rebound("POST", "/campaigns", body), 403);
+    assert_eq!(rebound("GET", "/campaigns", b""), 403);
     // Nothing was queued; rig's own way in still works.
     let (_, list) = get(&format!("{}/campaigns", d.url));
     assert_eq!(list["campaigns"].as_array().unwrap().len(), 0);

@@ -51,6 +51,30 @@ fn every_malformed_file_gets_one_located_line_and_exit_2() {
         assert_eq!(limited.status.code(), Some(2), "{file}: {run_err}");
         assert!(!run_err.contains("memory allocation"), "{file}: {run_err}");
     }
+    // Files as big as rig reads, made of what costs the parser most: a
+    // third of a million empty tables or arrays.
+    let dir = std::env::temp_dir().join(format!("rig-malformed-big-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let room = rig_campaign::fixtures::MAX_FILE_BYTES as usize - 64;
+    for (name, head, item) in [
+        ("tables.toml", "name = \"x\"\nprotocol = [", "{},"),
+        ("arrays.toml", "name = \"x\"\nseed = [", "[],"),
+    ] {
+        let body = format!("{head}{}]\n", item.repeat((room - head.len()) / item.len()));
+        let path = dir.join(name);
+        std::fs::write(&path, body).unwrap();
+        let limited = std::process::Command::new("bash")
+            .args([
+                "-c",
+                "ulimit -v 1048576 && exec \"$0\" check \"$1\"",
+                env!("CARGO_BIN_EXE_rig"),
+                path.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(limited.status.code(), Some(2), "{name}");
+    }
+    std::fs::remove_dir_all(dir).ok();
     // The most any of these runs held in memory (the peak resident set of
     // every child this test waited for).
     let peak_kib = nix::sys::resource::getrusage(nix::sys::resource::UsageWho::RUSAGE_CHILDREN)

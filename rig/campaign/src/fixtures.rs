@@ -288,7 +288,7 @@ impl Checker<'_> {
 
 /// Largest description file read, bytes: far above any real one, far below
 /// what a device such as `/dev/zero` would pour in.
-pub const MAX_FILE_BYTES: u64 = 16 << 20;
+pub const MAX_FILE_BYTES: u64 = 512 << 10;
 
 /// Read a text file, or an error naming it. Only regular files up to
 /// [`MAX_FILE_BYTES`] are read.
@@ -298,6 +298,14 @@ pub fn read(path: &Path) -> Result<String, FixtureError> {
         error,
     };
     let meta = std::fs::metadata(path).map_err(fail)?;
+    // Kernel files look regular but may block a read (/proc/kmsg) or never
+    // end: no description of a robot lives there.
+    let real = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+    if real.starts_with("/proc") || real.starts_with("/sys") {
+        return Err(fail(std::io::Error::other(
+            "a kernel file, not a description (give a .toml file)",
+        )));
+    }
     if !meta.is_file() {
         return Err(fail(std::io::Error::other(
             "not a regular file (give a .toml file, not a device, folder or pipe)",

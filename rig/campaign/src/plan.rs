@@ -157,6 +157,32 @@ impl Campaign {
     }
 }
 
+/// At most the first 80 characters of a value from a file, for a message:
+/// a huge value is never echoed whole.
+pub fn shown(text: &str) -> String {
+    match text.char_indices().nth(80) {
+        Some((i, _)) => format!("{}…", &text[..i]),
+        None => text.to_string(),
+    }
+}
+
+/// The files and folders of a run directory besides the protocols' own
+/// folders (see docs/run-directory.md).
+pub const RUN_ENTRIES: &[&str] = &[
+    "journal.jsonl",
+    "run.lock",
+    "campaign.toml",
+    "station.toml",
+    "claims.toml",
+    "results.csv",
+    "report.md",
+    "report.html",
+    "data-dictionary.csv",
+    "fixtures",
+    "figures",
+    "tables",
+];
+
 /// The most protocols one campaign may list.
 pub const MAX_PROTOCOLS: usize = 64;
 
@@ -199,7 +225,8 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
         return Err(check.invalid(
             head.name.span(),
             format!(
-                "name = {name:?} {problem}: give letters, digits, '-', '_' or '.' (not first), at most {MAX_NAME_LEN} (it names the run's folder)"
+                "name = {:?} {problem}: give letters, digits, '-', '_' or '.' (not first), at most {MAX_NAME_LEN} (it names the run's folder)",
+                shown(&name)
             ),
         ));
     }
@@ -305,7 +332,8 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 return Err(check.invalid(
                     kind_span,
                     format!(
-                        "protocol[{i}].kind = \"{other}\" is unknown: give one of {}",
+                        "protocol[{i}].kind = {:?} is unknown: give one of {}",
+                        shown(other),
                         KINDS.join(", ")
                     ),
                 ));
@@ -317,7 +345,24 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 name_at,
                 format!(
                     "protocol[{i}].name = {:?} {problem}: give letters, digits, '-', '_' or '.' (not first), at most {MAX_NAME_LEN} (it names the protocol's folder in the run)",
-                    protocol.name
+                    shown(&protocol.name)
+                ),
+            ));
+        }
+        // A protocol's folder sits beside the run's own files: a name that
+        // is one of them would fail the run when it writes there (after
+        // every trial, for the report).
+        if RUN_ENTRIES
+            .iter()
+            .any(|r| r.eq_ignore_ascii_case(&protocol.name))
+            || protocol.name.to_ascii_lowercase().starts_with("journal.")
+        {
+            return Err(check.invalid(
+                name_at,
+                format!(
+                    "protocol[{i}].name = {:?} is the name of one of the run directory's own files or folders ({}, journal.*): choose another",
+                    protocol.name,
+                    RUN_ENTRIES.join(", ")
                 ),
             ));
         }

@@ -558,6 +558,32 @@ pub fn gate_station_files(
     Ok(())
 }
 
+/// The serial ports a station file names, as `(key, port)`, read from its
+/// text without opening anything (the daemon vets them before a run).
+pub fn serial_ports(path: &Path) -> Result<Vec<(String, String)>, String> {
+    let text = read(path).map_err(|e| e.to_string())?;
+    let station: toml::Table = toml::from_str(&text).map_err(|e| {
+        format!(
+            "{}: not a TOML table ({})",
+            path.display(),
+            e.message().trim()
+        )
+    })?;
+    let mut ports = Vec::new();
+    for role in ["robot", "dynamometer"] {
+        if let Some(port) = station
+            .get(role)
+            .and_then(|r| r.as_table())
+            .filter(|r| r.get("kind").and_then(|k| k.as_str()) == Some("serial"))
+            .and_then(|r| r.get("port"))
+            .and_then(|p| p.as_str())
+        {
+            ports.push((format!("{role}.port"), port.to_string()));
+        }
+    }
+    Ok(ports)
+}
+
 /// Read a station file.
 pub fn load_station(path: &Path) -> Result<Station, FixtureError> {
     parse_station(path, &read(path)?)

@@ -13,6 +13,7 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use rig_campaign::plan::shown;
 use rig_campaign::store::utc_iso;
 use rig_campaign::{load_campaign, load_station};
 use serde::Deserialize;
@@ -82,8 +83,31 @@ async fn auth(AppState(app): AppState<App>, request: Request, next: Next) -> Res
 /// browser's cross-site `Sec-Fetch-Site`) is refused, and a body must be
 /// `application/json`, which no page can send across origins without the
 /// daemon's consent (it gives none: there are no CORS headers).
-async fn browser_guard(request: Request, next: Next) -> Response {
+async fn browser_guard(AppState(app): AppState<App>, request: Request, next: Next) -> Response {
     let method = request.method().clone();
+    // Without a token the daemon is for this machine only, and answers
+    // only requests addressed to a loopback name: a page whose own name
+    // was re-pointed at 127.0.0.1 (DNS rebinding) is not one of them.
+    if app.token.is_none() {
+        let host = request
+            .headers()
+            .get(header::HOST)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("");
+        let name = match host.strip_prefix('[') {
+            Some(v6) => v6.split(']').next().unwrap_or(""),
+            None => host.rsplit_once(':').map_or(host, |(n, _)| n),
+        };
+        if !matches!(name, "127.0.0.1" | "localhost" | "::1") {
+            return error(
+                StatusCode::FORBIDDEN,
+                format!(
+                    "Host {:?} is not this machine's loopback: a daemon without a token answers only requests to 127.0.0.1, localhost or [::1]",
+                    shown(host)
+                ),
+            );
+        }
+    }
     // A body announced over the limit is refused before a byte of it is
     // waited for.
     let announced = request
@@ -197,22 +221,36 @@ impl App {
         } else {
             self.base.join(path)
         };
-        let real = joined.canonicalize().map_err(|e| {
+        let outside = || {
             (
-                StatusCode::BAD_REQUEST,
-                format!("{}: {}", path.display(), e.to_string().to_lowercase()),
-            )
-        })?;
-        if self.allowed.iter().any(|root| real.starts_with(root)) {
-            Ok(real)
-        } else {
-            Err((
                 StatusCode::FORBIDDEN,
                 format!(
                     "{}: outside the directories this daemon may read (--allow)",
-                    path.display()
+                    shown(&path.display().to_string())
                 ),
-            ))
+            )
+        };
+        let inside = |p: &Path| self.allowed.iter().any(|root| p.starts_with(root));
+        match joined.canonicalize() {
+            Ok(real) if inside(&real) => Ok(real),
+            Ok(_) => Err(outside()),
+            // Whether a file outside exists is not told either: only a
+            // path that would lie inside is reported as missing.
+            Err(e) => {
+                let lexical = rig_campaign::fixtures::relative_to(&joined.join("x"), Path::new(""));
+                if inside(&lexical) {
+                    Err((
+                        StatusCode::BAD_REQUEST,
+                        format!(
+                            "{}: {}",
+                            shown(&path.display().to_string()),
+                            e.to_string().to_lowercase()
+                        ),
+                    ))
+                } else {
+                    Err(outside())
+                }
+            }
         }
     }
 
@@ -235,12 +273,56 @@ impl App {
                 message
             })
         });
-        match gated {
-            Ok(()) => Ok(station),
-            Err(message) => Err(error(
+        if let Err(message) = gated {
+            return Err(error(
                 refused.unwrap_or(StatusCode::UNPROCESSABLE_ENTITY),
                 message,
-            )),
+            ));
+        }
+        let ports = rig_campaign::station::serial_ports(&station)
+            .map_err(|m| error(StatusCode::UNPROCESSABLE_ENTITY, m))?;
+        for (key, port) in ports {
+            self.allowed_port(&port).map_err(|why| {
+                error(
+                    StatusCode::FORBIDDEN,
+                    format!("{key} = {:?}: {why}", shown(&port)),
+                )
+            })?;
+        }
+        Ok(station)
+    }
+
+    /// A serial port a submission may have the daemon open: a character
+    /// device that is a serial adapter's (`/dev/ttyUSB*`, `/dev/ttyACM*`,
+    /// `/dev/ttyS*`, `/dev/serial/…`), or one inside an `--allow` folder
+    /// (give `--allow /dev/pts` for the emulator's pseudo-terminals). Never a
+    /// terminal someone is typing at, and never a plain file.
+    fn allowed_port(&self, port: &str) -> Result<(), String> {
+        use std::os::unix::fs::FileTypeExt;
+        let real = Path::new(port)
+            .canonicalize()
+            .map_err(|_| "no such serial port on this machine".to_string())?;
+        let is_char = std::fs::metadata(&real).is_ok_and(|m| m.file_type().is_char_device());
+        if !is_char {
+            return Err("not a serial device (a character device)".into());
+        }
+        let name = real.display().to_string();
+        let adapter = [
+            "/dev/ttyUSB",
+            "/dev/ttyACM",
+            "/dev/ttyS",
+            "/dev/ttyAMA",
+            "/dev/serial/",
+        ]
+        .iter()
+        .any(|prefix| name.starts_with(prefix))
+            || Path::new(port).starts_with("/dev/serial");
+        if adapter || self.allowed.iter().any(|root| real.starts_with(root)) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{name} is no serial adapter this daemon may open (give --allow with its folder, e.g. --allow /dev/pts for a pseudo-terminal)"
+            ))
         }
     }
 }
@@ -267,7 +349,20 @@ async fn submit(AppState(app): AppState<App>, request: Request) -> Response {
             );
         }
     };
-    let request: Submit = match serde_json::from_slice(&body) {
+    // Parsing and checking files is work for a blocking thread: a big
+    // submission must not stall the routes that answer everyone else.
+    match tokio::task::spawn_blocking(move || accept(&app, &body)).await {
+        Ok(response) => response,
+        Err(_) => error(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "the submission could not be checked",
+        ),
+    }
+}
+
+/// Check a submission's body and queue it, or say why not.
+fn accept(app: &App, body: &[u8]) -> Response {
+    let request: Submit = match serde_json::from_slice(body) {
         Ok(r) => r,
         Err(e) => {
             return error(
@@ -524,7 +619,7 @@ fn router(app: App) -> Router {
         .method_not_allowed_fallback(wrong_method)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(middleware::from_fn_with_state(app.clone(), auth))
-        .layer(middleware::from_fn(browser_guard))
+        .layer(middleware::from_fn_with_state(app.clone(), browser_guard))
         .layer(middleware::from_fn(errors_as_json))
         .with_state(app)
 }
@@ -537,6 +632,14 @@ pub enum DaemonError {
         "listening on {0} is not loopback: give --token (or RIG_DAEMON_TOKEN) that every request must carry"
     )]
     NeedsToken(SocketAddr),
+    /// An `--allow` folder that is not there.
+    #[error("--allow {}: {reason}: give a folder that exists", path.display())]
+    Allow {
+        /// The folder given.
+        path: PathBuf,
+        /// Why it cannot be used.
+        reason: String,
+    },
     /// An empty token, which nobody could be refused by.
     #[error(
         "the token is empty: give --token (or RIG_DAEMON_TOKEN) a secret of at least one character"
@@ -559,6 +662,16 @@ pub async fn serve(
     if !config.listen.ip().is_loopback() && config.token.is_none() {
         return Err(DaemonError::NeedsToken(config.listen));
     }
+    let allowed: Vec<PathBuf> = config
+        .allowed
+        .iter()
+        .map(|p| {
+            p.canonicalize().map_err(|e| DaemonError::Allow {
+                path: p.clone(),
+                reason: e.to_string().to_lowercase(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
     let shared: Shared = Arc::new(Mutex::new(Inner::load(&config.runs)?));
     let recovered = jobs::recover(&shared);
     let listener = tokio::net::TcpListener::bind(config.listen).await?;
@@ -581,11 +694,7 @@ pub async fn serve(
             String::new()
         }
     );
-    let allowed: Vec<PathBuf> = config
-        .allowed
-        .iter()
-        .filter_map(|p| p.canonicalize().ok())
-        .collect();
+
     let app = App {
         shared: shared.clone(),
         token: config.token.map(Into::into),

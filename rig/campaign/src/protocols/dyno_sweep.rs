@@ -75,7 +75,10 @@ impl DynoSweep {
             // Three of each: the fit of plateau, knee and no-load speed needs
             // two readings on each side of the knee, and a point may land on
             // the knee itself.
-            if list.len() < 3
+            let mut distinct = list.clone();
+            distinct.sort_by(f64::total_cmp);
+            distinct.dedup();
+            if distinct.len() < 3
                 || list
                     .iter()
                     .any(|p| !(p.is_finite() && *p > 0.0 && *p <= max))
@@ -83,7 +86,7 @@ impl DynoSweep {
                 return Err(check.invalid(
                     v.span(),
                     format!(
-                        "{} needs at least 3 points (the fit needs 2 on each side of the knee, and one may fall on it), each above 0 and at most {max}",
+                        "{} needs at least 3 different points (the fit needs 2 on each side of the knee, and one may fall on it), each above 0 and at most {max}",
                         key(k)
                     ),
                 ));
