@@ -120,13 +120,10 @@ impl RunLock {
     /// on release the file is left as it was found.
     pub fn acquire_to_read(dir: &Path) -> Result<RunLock, LockError> {
         let mut lock = Self::acquire(dir)?;
-        let mut found = LockState {
+        let found = LockState {
             holder: lock.taken_over.clone(),
             tip: lock.state.tip.clone(),
         };
-        if found.holder.is_none() && found.tip.is_none() {
-            found = LockState::default();
-        }
         lock.restore = Some(
             (serde_json::to_string(&found).expect("lock state serialises") + "\n").into_bytes(),
         );
