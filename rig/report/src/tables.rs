@@ -209,12 +209,12 @@ const DYNO_READINGS: &[Column] = &[
 /// `data-dictionary.csv`: every column of every data file of the run.
 pub(crate) fn dictionary(journal: &Journal, layout: Option<&Layout>) -> String {
     let mut rows: Vec<Vec<String>> = Vec::new();
-    let mut add = |file: &str, columns: &[Column]| {
+    fn add(rows: &mut Vec<Vec<String>>, file: &str, columns: &[Column]) {
         for c in columns {
             rows.push(vec![file.into(), c.0.into(), c.1.into(), c.2.into()]);
         }
-    };
-    add("results.csv", RESULTS_COLUMNS);
+    }
+    add(&mut rows, "results.csv", RESULTS_COLUMNS);
     let trials = journal.trials();
     for extra in extra_columns(&trials) {
         let unit = extra.rsplit('_').next().unwrap_or("");
@@ -244,20 +244,15 @@ pub(crate) fn dictionary(journal: &Journal, layout: Option<&Layout>) -> String {
             ]);
         }
     }
-    let mut add = |file: &str, columns: &[Column]| {
-        for c in columns {
-            rows.push(vec![file.into(), c.0.into(), c.1.into(), c.2.into()]);
-        }
-    };
     if !journal.sweeps_done().is_empty() {
-        add("<sweep>/dyno-readings.csv", DYNO_READINGS);
-        add("<sweep>/torque-speed.csv", TORQUE_SPEED);
+        add(&mut rows, "<sweep>/dyno-readings.csv", DYNO_READINGS);
+        add(&mut rows, "<sweep>/torque-speed.csv", TORQUE_SPEED);
     }
-    add("tables/paper-comparison.csv", PAPER_COMPARISON);
-    add("tables/slope-friction.csv", SLOPE_FRICTION);
-    add("tables/open-loop.csv", OPEN_LOOP);
-    add("tables/ttest.csv", TTEST);
-    add("tables/table1.csv", TABLE1);
+    add(&mut rows, "tables/paper-comparison.csv", PAPER_COMPARISON);
+    add(&mut rows, "tables/slope-friction.csv", SLOPE_FRICTION);
+    add(&mut rows, "tables/open-loop.csv", OPEN_LOOP);
+    add(&mut rows, "tables/ttest.csv", TTEST);
+    add(&mut rows, "tables/table1.csv", TABLE1);
     let head: Vec<String> = ["file", "column", "unit", "meaning"]
         .map(String::from)
         .to_vec();
