@@ -11,8 +11,8 @@
 
 use crate::robot::{ReadbackProgress, Robot, RobotError};
 use rig_wire::commands::{
-    self, Command, EraseSectors, FlashReadback, MoveKind, MoveSegment, PidGains, SetMoveQueue,
-    SetPidGains, SetSteeringGains, SetTailGains, SetTailQueue, SetThrustClosedLoop, SoftwareReset,
+    Command, EraseSectors, MoveKind, MoveSegment, PidGains, SetMoveQueue, SetPidGains,
+    SetSteeringGains, SetTailGains, SetTailQueue, SetThrustClosedLoop, SoftwareReset,
     StartTelemetry, TailSegment, WhoAmI,
 };
 use rig_wire::payload::Payload;
@@ -37,6 +37,12 @@ pub struct RobotLink {
     pub tries: u32,
     /// Read-back requests at most, the first included.
     pub readback_passes: u32,
+    /// A frame whose bytes stop coming for this long is given up (its
+    /// length was false); the decoder then scans on from its next byte.
+    pub frame_gap: Duration,
+    /// The serial line's baud rate, when there is one: read-back's time
+    /// budget scales with it.
+    pub line_baud: Option<u32>,
     /// The firmware's telemetry layout.
     pub layout: Layout,
     /// Leg set point counts per hertz of leg frequency.
@@ -45,7 +51,9 @@ pub struct RobotLink {
 
 impl RobotLink {
     /// Defaults for a robot at `address` speaking `layout`: API mode 1,
-    /// 300 ms replies, 4 tries, 20 s erase, 100 counts per Hz.
+    /// 300 ms replies, 4 tries, 20 s erase, 64 read-back requests, a 50 ms
+    /// gap inside a frame (a frame of 115 bytes takes 20 ms at 57600 baud),
+    /// 100 counts per Hz.
     pub fn new(address: u16, layout: Layout) -> Self {
         RobotLink {
             address,
@@ -53,7 +61,9 @@ impl RobotLink {
             reply_timeout: Duration::from_millis(300),
             erase_timeout: Duration::from_secs(20),
             tries: 4,
-            readback_passes: 20,
+            readback_passes: 64,
+            frame_gap: Duration::from_millis(50),
+            line_baud: None,
             layout,
             thrust_counts_per_hz: 100.0,
         }
@@ -73,9 +83,11 @@ enum Verdict<T> {
 /// An imageproc robot on a byte stream.
 pub struct ImageprocRobot<S> {
     stream: S,
-    link: RobotLink,
-    decoder: FrameDecoder,
+    pub(crate) link: RobotLink,
+    pub(crate) decoder: FrameDecoder,
     frame_id: u8,
+    pub(crate) last_readback: Option<crate::readback::ReadbackReport>,
+    pub(crate) bytes_in: u64,
 }
 
 impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
@@ -86,12 +98,20 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
             decoder: FrameDecoder::new(link.api_mode),
             link,
             frame_id: 0,
+            last_readback: None,
+            bytes_in: 0,
         }
     }
 
     /// What the frame decoder has counted (bad checksums and so on).
     pub fn decoder_stats(&self) -> DecoderStats {
         self.decoder.stats()
+    }
+
+    /// How the last read-back went: requests, copies, damage seen, bytes
+    /// and time.
+    pub fn last_readback(&self) -> Option<&crate::readback::ReadbackReport> {
+        self.last_readback.as_ref()
     }
 
     /// The link settings.
@@ -107,7 +127,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
     }
 
     /// Send `payload` to the robot in a TX request; returns its frame id.
-    async fn send(&mut self, payload: &Payload) -> Result<u8, RobotError> {
+    pub(crate) async fn send(&mut self, payload: &Payload) -> Result<u8, RobotError> {
         self.frame_id = self.frame_id.wrapping_add(1).max(1);
         let frame = Frame::TxRequest16 {
             frame_id: self.frame_id,
@@ -130,13 +150,27 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
     }
 
     /// The next frame to arrive before `deadline`, or `None` at the deadline.
-    async fn next_frame(&mut self, deadline: Instant) -> Result<Option<Frame>, RobotError> {
+    /// A partial frame whose bytes stop for [`RobotLink::frame_gap`] is
+    /// given up, so one false length byte never stalls the link.
+    pub(crate) async fn next_frame(
+        &mut self,
+        deadline: Instant,
+    ) -> Result<Option<Frame>, RobotError> {
         let mut buf = [0u8; 512];
         loop {
             if let Some(frame) = self.decoder.next_frame() {
                 return Ok(Some(frame));
             }
-            match tokio::time::timeout_at(deadline, self.stream.read(&mut buf)).await {
+            let partial = self.decoder.pending() > 0;
+            let wait = if partial {
+                deadline.min(Instant::now() + self.link.frame_gap)
+            } else {
+                deadline
+            };
+            match tokio::time::timeout_at(wait, self.stream.read(&mut buf)).await {
+                Err(_) if partial && wait < deadline => {
+                    self.decoder.expire();
+                }
                 Err(_) => return Ok(None),
                 Ok(Ok(0)) => {
                     return Err(self.link_error(std::io::Error::new(
@@ -144,14 +178,17 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
                         "the stream closed",
                     )));
                 }
-                Ok(Ok(n)) => self.decoder.feed(&buf[..n]),
+                Ok(Ok(n)) => {
+                    self.bytes_in += n as u64;
+                    self.decoder.feed(&buf[..n]);
+                }
                 Ok(Err(e)) => return Err(self.link_error(e)),
             }
         }
     }
 
     /// The imageproc payload of an RX packet from this robot.
-    fn payload_from_robot(&self, frame: &Frame) -> Option<Payload> {
+    pub(crate) fn payload_from_robot(&self, frame: &Frame) -> Option<Payload> {
         match frame {
             Frame::RxPacket16 { source, data, .. } if *source == self.link.address => {
                 Payload::decode(data).ok()
@@ -244,55 +281,6 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
         )
         .await
     }
-
-    /// One read-back request: collect samples until the last one asked for
-    /// arrives or the robot goes quiet. Returns how many new samples came.
-    async fn readback_pass(
-        &mut self,
-        slots: &mut [Option<Sample>],
-        received: &mut u32,
-        pass: u32,
-        progress: &mut (dyn FnMut(ReadbackProgress) + Send),
-    ) -> Result<u32, RobotError> {
-        let total = slots.len() as u32;
-        let request = slots
-            .iter()
-            .rposition(Option::is_none)
-            .map_or(0, |i| i as u32 + 1);
-        self.send(&FlashReadback(request).payload()).await?;
-        let before = *received;
-        loop {
-            let deadline = Instant::now() + self.link.reply_timeout;
-            let Some(frame) = self.next_frame(deadline).await? else {
-                break;
-            };
-            let Some(p) = self.payload_from_robot(&frame) else {
-                continue;
-            };
-            if p.command != commands::TELEMETRY_PACKET {
-                continue;
-            }
-            let Ok(sample) = self.link.layout.decode(&p.data) else {
-                continue;
-            };
-            let index = self.link.layout.index_of(&sample);
-            if let Some(slot) = slots.get_mut(index as usize)
-                && slot.is_none()
-            {
-                *slot = Some(sample);
-                *received += 1;
-                progress(ReadbackProgress {
-                    received: *received,
-                    total,
-                    pass,
-                });
-            }
-            if index + 1 >= request {
-                break;
-            }
-        }
-        Ok(*received - before)
-    }
 }
 
 impl<S: AsyncRead + AsyncWrite + Unpin + Send> Robot for ImageprocRobot<S> {
@@ -377,32 +365,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> Robot for ImageprocRobot<S> {
         samples: u32,
         progress: &mut (dyn FnMut(ReadbackProgress) + Send),
     ) -> Result<Vec<Sample>, RobotError> {
-        let mut slots: Vec<Option<Sample>> = vec![None; samples as usize];
-        let (mut received, mut passes, mut fruitless) = (0u32, 0u32, 0u32);
-        // Stop asking when every sample is in, after the pass limit, or when
-        // three requests in a row brought nothing new (a silent robot).
-        while received < samples && passes < self.link.readback_passes && fruitless < 3 {
-            passes += 1;
-            let new = self
-                .readback_pass(&mut slots, &mut received, passes, progress)
-                .await?;
-            fruitless = if new == 0 { fruitless + 1 } else { 0 };
-        }
-        if received < samples {
-            let missing = slots
-                .iter()
-                .enumerate()
-                .filter(|(_, s)| s.is_none())
-                .map(|(i, _)| i as u32)
-                .collect();
-            return Err(RobotError::MissingSamples {
-                address: self.link.address,
-                requested: samples,
-                missing,
-                passes,
-            });
-        }
-        Ok(slots.into_iter().flatten().collect())
+        crate::readback::read_back(self, samples, progress).await
     }
 
     async fn stop(&mut self) -> Result<(), RobotError> {

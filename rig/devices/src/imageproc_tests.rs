@@ -3,7 +3,7 @@
 //! resends, timeouts, and read-back that fills its holes.
 
 use super::*;
-use rig_wire::commands::{PidGains, TELEMETRY_PACKET};
+use rig_wire::commands::{FlashReadback, PidGains, TELEMETRY_PACKET};
 use std::sync::{Arc, Mutex};
 use tokio::io::DuplexStream;
 
@@ -62,6 +62,8 @@ fn sample(index: u32) -> Payload {
     let layout = Layout::builtin("octoroach-v1").unwrap();
     let mut values = vec![0.0; layout.fields.len()];
     values[layout.index_field] = f64::from(index);
+    // 150 Hz: a timestamp that increases with the index, as saved samples'.
+    values[layout.time_field] = f64::from(index) * 0.0067;
     Payload::new(TELEMETRY_PACKET, layout.encode(&values))
 }
 
@@ -216,4 +218,121 @@ async fn stop_sends_zero_thrust_flush_and_tail_idle() {
         vec![0; 10],
         "zero thrust, zero time, no telemetry"
     );
+}
+
+/// Octoroach sample `i` with its battery voltage set to `volts`.
+fn sample_with_battery(i: u32, volts: f64) -> Payload {
+    let layout = Layout::builtin("octoroach-v1").unwrap();
+    let mut values = vec![0.0; layout.fields.len()];
+    values[layout.index_field] = f64::from(i);
+    values[layout.time_field] = f64::from(i) * 0.0067;
+    values[layout.position("Vbatt").unwrap()] = volts;
+    Payload::new(TELEMETRY_PACKET, layout.encode(&values))
+}
+
+#[tokio::test(start_paused = true)]
+async fn read_back_settles_a_suspect_sample_by_agreeing_copies() {
+    // Pass 1 brings sample 5 with a flipped bit that its checksum did not
+    // catch (a plausible battery voltage) and sample 2 with an impossible one;
+    // the link is then known to damage samples, so every sample needs two
+    // agreeing copies, and 5 a third to break the tie.
+    let requests = Arc::new(Mutex::new(Vec::new()));
+    let log = requests.clone();
+    let mut pass = 0;
+    let mut robot = scripted(move |id, p| {
+        let n = u32::from_le_bytes(p.data[..4].try_into().unwrap());
+        log.lock().unwrap().push(n);
+        pass += 1;
+        let mut out = vec![status(id, TxOutcome::Success)];
+        out.extend((0..n).map(|i| {
+            let volts = match (pass, i) {
+                (1, 5) => 3.9,
+                (1, 2) => 12.0,
+                _ => 3.7,
+            };
+            from_robot(&sample_with_battery(i, volts))
+        }));
+        out
+    });
+    let samples = robot.read_back(10, &mut |_| {}).await.unwrap();
+    let layout = Layout::builtin("octoroach-v1").unwrap();
+    for s in &samples {
+        assert_eq!(s.get(&layout, "Vbatt"), Some(3.7), "{s:?}");
+    }
+    assert_eq!(*requests.lock().unwrap(), vec![10, 10, 6]);
+    let report = robot.last_readback().unwrap();
+    assert!(report.confirmed_by_copies);
+    assert_eq!(report.implausible, 1);
+    assert_eq!(report.conflicting, 1);
+    assert_eq!(report.delivered, 3);
+}
+
+#[tokio::test(start_paused = true)]
+async fn read_back_sends_a_request_again_when_the_radio_reports_no_ack() {
+    let mut first = true;
+    let mut robot = scripted(move |id, p| {
+        if std::mem::take(&mut first) {
+            return vec![status(id, TxOutcome::NoAck)];
+        }
+        let n = u32::from_le_bytes(p.data[..4].try_into().unwrap());
+        let mut out = vec![status(id, TxOutcome::Success)];
+        out.extend((0..n).map(|i| from_robot(&sample(i))));
+        out
+    });
+    let samples = robot.read_back(6, &mut |_| {}).await.unwrap();
+    assert_eq!(samples.len(), 6);
+    let report = robot.last_readback().unwrap();
+    assert_eq!((report.requests, report.delivered), (2, 1));
+    assert!(!report.confirmed_by_copies, "a clean link takes one copy");
+}
+
+#[tokio::test(start_paused = true)]
+async fn read_back_discards_indices_outside_the_request() {
+    let mut robot = scripted(move |_, p| {
+        let n = u32::from_le_bytes(p.data[..4].try_into().unwrap());
+        let mut out = vec![from_robot(&sample(536_871_001))];
+        out.extend((0..n).map(|i| from_robot(&sample(i))));
+        out
+    });
+    let samples = robot.read_back(4, &mut |_| {}).await.unwrap();
+    assert_eq!(samples.len(), 4);
+    let report = robot.last_readback().unwrap();
+    assert_eq!(report.out_of_range, 2, "one per request");
+    assert_eq!(report.requests, 2, "the damage asked for a second copy");
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_false_length_in_an_echo_is_given_up_after_the_frame_gap() {
+    // Regression: a flipped length bit (0x11 → 0x51, still a length an RX
+    // packet can have) left the driver waiting for 64 more bytes, which only
+    // resends could bring. After the 50 ms gap it is dropped, and the
+    // command's second try is confirmed.
+    let sends = Arc::new(Mutex::new(0));
+    let count = sends.clone();
+    let (host, mut robot_end) = tokio::io::duplex(1 << 16);
+    tokio::spawn(async move {
+        let mut decoder = FrameDecoder::new(ApiMode::Unescaped);
+        let mut buf = [0u8; 1024];
+        while let Ok(n) = robot_end.read(&mut buf).await {
+            if n == 0 {
+                return;
+            }
+            decoder.feed(&buf[..n]);
+            while let Some(Frame::TxRequest16 { data, .. }) = decoder.next_frame() {
+                *count.lock().unwrap() += 1;
+                let mut echo = from_robot(&Payload::decode(&data).unwrap())
+                    .encode(ApiMode::Unescaped)
+                    .unwrap();
+                if *count.lock().unwrap() == 1 {
+                    assert_eq!(echo[2], 0x11);
+                    echo[2] ^= 0x40;
+                }
+                robot_end.write_all(&echo).await.unwrap();
+            }
+        }
+    });
+    let mut robot = ImageprocRobot::new(host, link());
+    robot.set_tail_gains(PidGains::default()).await.unwrap();
+    assert_eq!(*sends.lock().unwrap(), 2, "confirmed on the second try");
+    assert_eq!(robot.decoder_stats().timed_out, 1);
 }

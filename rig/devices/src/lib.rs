@@ -7,10 +7,12 @@
 
 pub mod dyno;
 pub mod imageproc;
+pub mod readback;
 pub mod robot;
 pub mod transport;
 
 pub use dyno::{Dsp6001, Dynamometer, DynoError, DynoLink, DynoReading};
 pub use imageproc::{ImageprocRobot, RobotLink};
+pub use readback::ReadbackReport;
 pub use robot::{ReadbackProgress, Robot, RobotError};
 pub use transport::{ByteStream, TransportError};

@@ -92,6 +92,9 @@ pub struct Field {
     pub unit: String,
     /// What the field holds, from the descriptor.
     pub note: String,
+    /// The physical values it can hold, `[lowest, highest]` in `unit`, when
+    /// the descriptor states them: a value outside is a damaged sample.
+    pub range: Option<[f64; 2]>,
 }
 
 /// A telemetry layout.
@@ -159,6 +162,7 @@ struct RawField {
     unit: String,
     #[serde(default)]
     note: String,
+    range: Option<toml::Spanned<[f64; 2]>>,
 }
 
 fn one() -> toml::Spanned<f64> {
@@ -210,12 +214,28 @@ impl Layout {
                     span: Some(f.scale.span()),
                 });
             }
+            let range = match &f.range {
+                None => None,
+                Some(r) => {
+                    let [lo, hi] = *r.get_ref();
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                        return Err(LayoutError {
+                            message: format!(
+                                "field {name}: range = [{lo}, {hi}] must be two finite numbers, the lower first"
+                            ),
+                            span: Some(r.span()),
+                        });
+                    }
+                    Some([lo, hi])
+                }
+            };
             fields.push(Field {
                 name,
                 kind: f.kind,
                 scale,
                 unit: f.unit.clone(),
                 note: f.note.clone(),
+                range,
             });
         }
         let find = |key: &str, wanted: &toml::Spanned<String>| {
@@ -308,6 +328,21 @@ impl Layout {
             f.kind.write(v / f.scale, &mut out);
         }
         out
+    }
+
+    /// Why a decoded sample cannot be what the firmware saved, if it cannot:
+    /// a float that is not finite, or a value outside its field's stated
+    /// range. A sample that passes may still be damaged; read-back compares
+    /// copies for that.
+    pub fn implausible(&self, s: &Sample) -> Option<String> {
+        self.fields.iter().zip(&s.values).find_map(|(f, &v)| {
+            if !v.is_finite() {
+                return Some(format!("{} is {v}", f.name));
+            }
+            let [lo, hi] = f.range?;
+            (!(lo..=hi).contains(&v))
+                .then(|| format!("{} = {v} {} is outside [{lo}, {hi}]", f.name, f.unit))
+        })
     }
 
     /// The sample index of a decoded sample.

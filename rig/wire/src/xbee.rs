@@ -7,7 +7,11 @@
 //! sent as `0x7D` and the byte XOR `0x20`; length and checksum are computed on
 //! the unescaped bytes. [`FrameDecoder`] takes bytes as they arrive, in any
 //! split, and yields whole frames; it skips garbage, drops frames with a bad
-//! checksum or an impossible length (counting each), and never panics.
+//! checksum or a length their API identifier cannot have (counting each),
+//! and on any bad frame drops only the start byte and scans on, so a frame
+//! inside a broken one's false length is still found. A partial frame on a
+//! quiet line is given up with [`FrameDecoder::expire`]: the caller owns the
+//! clock. It never panics.
 
 use thiserror::Error;
 
@@ -22,16 +26,61 @@ const XOFF: u8 = 0x13;
 pub const MAX_RF_DATA: usize = 100;
 /// Longest frame data a valid frame can have: the longest header (API id,
 /// frame id or source address, RSSI or destination, options) plus RF data.
-pub const MAX_FRAME_DATA: usize = 5 + MAX_RF_DATA;
+pub const MAX_FRAME_DATA: usize = 11 + MAX_RF_DATA;
 
-/// API identifiers of the frames the rig uses.
+/// API identifiers of the 802.15.4 XBee's frames.
 pub mod api {
+    /// TX request with a 64-bit destination address.
+    pub const TX_REQUEST_64: u8 = 0x00;
     /// TX request with a 16-bit destination address.
     pub const TX_REQUEST_16: u8 = 0x01;
+    /// Local AT command, applied at once.
+    pub const AT_COMMAND: u8 = 0x08;
+    /// Local AT command, queued until `AC` or another 0x08.
+    pub const AT_COMMAND_QUEUED: u8 = 0x09;
+    /// Remote AT command request.
+    pub const REMOTE_AT_COMMAND: u8 = 0x17;
+    /// RX packet from a 64-bit source address.
+    pub const RX_PACKET_64: u8 = 0x80;
     /// RX packet from a 16-bit source address.
     pub const RX_PACKET_16: u8 = 0x81;
+    /// RX I/O sample, 64-bit source.
+    pub const RX_IO_64: u8 = 0x82;
+    /// RX I/O sample, 16-bit source.
+    pub const RX_IO_16: u8 = 0x83;
+    /// Answer to a local AT command.
+    pub const AT_RESPONSE: u8 = 0x88;
     /// Transmit status of an earlier TX request.
     pub const TX_STATUS: u8 = 0x89;
+    /// Modem status (reset, associated, …).
+    pub const MODEM_STATUS: u8 = 0x8A;
+    /// Answer to a remote AT command.
+    pub const REMOTE_AT_RESPONSE: u8 = 0x97;
+}
+
+/// Longest AT command parameter or register value a frame carries, bytes
+/// (`NI` is the longest register the rig reads: 20 characters).
+pub const MAX_AT_VALUE: usize = 32;
+
+/// The frame-data lengths (API identifier included) a frame with `api_id`
+/// can have on an 802.15.4 XBee, or `None` for an identifier that module
+/// never sends. A decoder that knows these does not wait for 68 bytes
+/// because one bit of a TX status's length flipped.
+pub fn frame_data_lengths(api_id: u8) -> Option<std::ops::RangeInclusive<usize>> {
+    use api::*;
+    Some(match api_id {
+        TX_REQUEST_64 => 11..=11 + MAX_RF_DATA,
+        TX_REQUEST_16 => 5..=5 + MAX_RF_DATA,
+        AT_COMMAND | AT_COMMAND_QUEUED => 4..=4 + MAX_AT_VALUE,
+        REMOTE_AT_COMMAND => 15..=15 + MAX_AT_VALUE,
+        RX_PACKET_64 | RX_IO_64 => 11..=11 + MAX_RF_DATA,
+        RX_PACKET_16 | RX_IO_16 => 5..=5 + MAX_RF_DATA,
+        AT_RESPONSE => 5..=5 + MAX_AT_VALUE,
+        TX_STATUS => 3..=3,
+        MODEM_STATUS => 2..=2,
+        REMOTE_AT_RESPONSE => 15..=15 + MAX_AT_VALUE,
+        _ => return None,
+    })
 }
 
 /// XBee API mode: 1 sends bytes as they are, 2 escapes the special ones.
@@ -318,8 +367,12 @@ pub struct DecoderStats {
     pub frames: u64,
     /// Frames dropped for a checksum that did not add up.
     pub bad_checksum: u64,
-    /// Start bytes dropped for a length of zero or over [`MAX_FRAME_DATA`].
+    /// Start bytes dropped for a length its API identifier cannot have
+    /// ([`frame_data_lengths`]), or an identifier the module never sends.
     pub bad_length: u64,
+    /// Start bytes dropped because the rest of their frame never came
+    /// ([`FrameDecoder::expire`], called after a quiet gap on the line).
+    pub timed_out: u64,
     /// Frames cut short by the next start byte (mode 2), or whose frame data
     /// did not parse.
     pub malformed: u64,
@@ -373,6 +426,19 @@ impl FrameDecoder {
     /// Append received bytes.
     pub fn feed(&mut self, bytes: &[u8]) {
         self.buffer.extend_from_slice(bytes);
+    }
+
+    /// Give up on the partial frame at the head of the buffer: the line went
+    /// quiet before the rest of it came, so its length was false. Drops its
+    /// start byte only (the bytes after it may hold whole frames; take them
+    /// with [`FrameDecoder::next_frame`]). Returns whether there was one.
+    pub fn expire(&mut self) -> bool {
+        if self.buffer.first() != Some(&START) {
+            return false;
+        }
+        self.stats.timed_out += 1;
+        self.buffer.drain(..1);
+        true
     }
 
     /// The next complete, valid frame, if the bytes fed so far hold one.
@@ -436,8 +502,16 @@ impl FrameDecoder {
         if length == 0 || length > MAX_FRAME_DATA {
             return Attempt::BadLength;
         }
+        let api_id = match reader.next() {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        if !frame_data_lengths(api_id).is_some_and(|ok| ok.contains(&length)) {
+            return Attempt::BadLength;
+        }
         let mut data = Vec::with_capacity(length);
-        for _ in 0..length {
+        data.push(api_id);
+        for _ in 1..length {
             match reader.next() {
                 Ok(v) => data.push(v),
                 Err(e) => return e,

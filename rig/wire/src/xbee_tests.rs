@@ -243,3 +243,141 @@ proptest! {
         prop_assert_eq!(decoded, frames);
     }
 }
+
+/// Decode `bytes` fed in `chunk`-sized pieces; after the last, the line goes
+/// quiet, so partial frames are given up as a driver's gap timer would.
+fn decode_with_quiet_end(mode: ApiMode, bytes: &[u8], chunk: usize) -> (Vec<Frame>, DecoderStats) {
+    let mut d = FrameDecoder::new(mode);
+    let mut frames = Vec::new();
+    for piece in bytes.chunks(chunk.max(1)) {
+        d.feed(piece);
+        while let Some(f) = d.next_frame() {
+            frames.push(f);
+        }
+    }
+    loop {
+        while let Some(f) = d.next_frame() {
+            frames.push(f);
+        }
+        if !d.expire() {
+            break;
+        }
+    }
+    (frames, d.stats())
+}
+
+#[test]
+fn one_bit_in_a_tx_status_length_does_not_stall_the_decoder() {
+    // Regression: 0x03 → 0x43 made the decoder wait for 68 bytes on a quiet
+    // line. A TX status is always 3 bytes of frame data.
+    let status = sample_frames()[2].clone();
+    for mode in [ApiMode::Unescaped, ApiMode::Escaped] {
+        let mut broken = status.encode(mode).unwrap();
+        broken[2] ^= 0x40;
+        let mut d = FrameDecoder::new(mode);
+        d.feed(&broken);
+        assert_eq!(d.next_frame(), None);
+        assert_eq!(d.stats().bad_length, 1, "{mode:?}");
+        assert_eq!(d.pending(), 0, "nothing left waiting: {mode:?}");
+        d.feed(&status.encode(mode).unwrap());
+        assert_eq!(d.next_frame(), Some(status.clone()), "{mode:?}");
+    }
+}
+
+#[test]
+fn a_plausible_false_length_is_given_up_after_a_quiet_gap() {
+    // An RX packet's length 0x2A → 0x2E is still a length an RX packet can
+    // have: only the quiet line says the frame is broken.
+    let packet = Frame::RxPacket16 {
+        source: 0x2052,
+        rssi: 40,
+        options: 0,
+        data: vec![0x11; 37],
+    };
+    let mut broken = packet.encode(ApiMode::Unescaped).unwrap();
+    assert_eq!(broken[2], 0x2A);
+    broken[2] ^= 0x04;
+    let mut d = FrameDecoder::new(ApiMode::Unescaped);
+    d.feed(&broken);
+    assert_eq!(d.next_frame(), None, "it waits for 4 more bytes");
+    assert!(d.expire(), "the caller's gap timer gives it up");
+    assert_eq!(d.next_frame(), None);
+    assert_eq!(d.stats().timed_out, 1);
+    d.feed(&packet.encode(ApiMode::Unescaped).unwrap());
+    assert_eq!(d.next_frame(), Some(packet));
+    assert!(!d.expire(), "nothing partial is left");
+}
+
+#[test]
+fn an_api_identifier_the_module_never_sends_is_not_a_frame() {
+    let mut bytes = wrap(&[0x42, 1, 2, 3], ApiMode::Unescaped);
+    bytes.extend(sample_frames()[2].encode(ApiMode::Unescaped).unwrap());
+    let (frames, stats) = decode_all(ApiMode::Unescaped, &bytes);
+    assert_eq!(frames, vec![sample_frames()[2].clone()]);
+    assert_eq!(stats.bad_length, 1);
+}
+
+/// A frame on the line, maybe with bits flipped in it.
+#[derive(Debug, Clone)]
+struct Sent {
+    data: Vec<u8>,
+    flips: Vec<(usize, u8)>,
+}
+
+fn any_sent() -> impl Strategy<Value = Sent> {
+    (
+        proptest::collection::vec(any::<u8>(), 0..100),
+        prop_oneof![
+            3 => Just(Vec::new()),
+            1 => proptest::collection::vec((any::<usize>(), 0u8..8), 1..4),
+        ],
+    )
+        .prop_map(|(data, flips)| Sent { data, flips })
+}
+
+proptest! {
+    /// Every intact frame is recovered, in order, whatever garbage and
+    /// damaged frames lie between them. In API mode 2 the start byte cannot
+    /// occur inside a frame, so this holds outright. In mode 1 a damaged
+    /// frame's false length can swallow the next frame, and its 8-bit
+    /// checksum then agrees by chance once in 256: the only way an intact
+    /// frame may go missing is that a frame nobody sent was accepted (which
+    /// read-back's copy cross-check is there to catch).
+    #[test]
+    fn intact_frames_survive_garbage_and_bit_flips(
+        mode in any_mode(),
+        sent in proptest::collection::vec(any_sent(), 1..10),
+        garbage in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..12), 10),
+        chunk in 1usize..80,
+    ) {
+        let frames: Vec<Frame> = sent.iter().enumerate().map(|(i, s)| Frame::RxPacket16 {
+            source: 0x2052, rssi: i as u8, options: 0, data: s.data.clone(),
+        }).collect();
+        let mut bytes = Vec::new();
+        for ((f, s), g) in frames.iter().zip(&sent).zip(&garbage) {
+            if mode == ApiMode::Escaped {
+                bytes.extend(g);
+            } else {
+                bytes.extend(g.iter().filter(|b| **b != START));
+            }
+            let mut encoded = f.encode(mode).unwrap();
+            let len = encoded.len();
+            for (at, bit) in &s.flips {
+                encoded[at % len] ^= 1 << bit;
+            }
+            bytes.extend(encoded);
+        }
+        let (decoded, _) = decode_with_quiet_end(mode, &bytes, chunk);
+        let intact: Vec<&Frame> = frames.iter().zip(&sent)
+            .filter(|(_, s)| s.flips.is_empty()).map(|(f, _)| f).collect();
+        let recovered: Vec<&Frame> = decoded.iter().filter(|f| intact.contains(f)).collect();
+        let unsent = decoded.iter().filter(|f| !frames.contains(f)).count();
+        if mode == ApiMode::Escaped || unsent == 0 {
+            prop_assert_eq!(recovered, intact);
+        } else {
+            // Still in order, none twice: an ordered subsequence.
+            let mut rest = intact.iter();
+            prop_assert!(recovered.iter().all(|r| rest.any(|i| i == r)));
+        }
+    }
+}
