@@ -91,8 +91,8 @@ impl<'a> Bench<'a> {
                 let (host, radio) = tokio::io::duplex(1 << 16);
                 let options = ServeOptions {
                     api_mode: role.api_mode,
-                    pace_baud: None,
                     faults: *faults,
+                    ..ServeOptions::default()
                 };
                 tokio::spawn(serve_robot(radio, twin.clone(), options));
                 Ok(TrialRobot {

@@ -84,13 +84,15 @@ pub struct RobotArgs {
     /// Fraction of bytes to corrupt, each way (0 to 1).
     #[arg(long, default_value_t = 0.0)]
     corrupt: f64,
-    /// Delay every reply by this many milliseconds.
+    /// Latency in the air: every frame from the robot arrives this many
+    /// milliseconds later (throughput is unchanged).
     #[arg(long, default_value_t = 0)]
     delay_ms: u64,
     /// Reset the robot by itself this many milliseconds after start.
     #[arg(long)]
     reset_after_ms: Option<u64>,
-    /// Say nothing at all (a robot that is off or out of range).
+    /// A robot that is off or out of range: the host's radio still answers,
+    /// every TX request with status 1 (no ACK).
     #[arg(long)]
     silent: bool,
     /// Hold the robot off the ground (free fall experiments).
@@ -137,6 +139,7 @@ fn dyno(args: DynoArgs) -> Result<ExitCode> {
     };
     serve_on_pty(
         &format!("{} on a DSP6001 twin", motor.name),
+        true,
         move |master| async move {
             serve_dyno(master, Arc::new(Mutex::new(DynoTwin::new(config))), faults).await
         },
@@ -144,7 +147,10 @@ fn dyno(args: DynoArgs) -> Result<ExitCode> {
 }
 
 /// Open a PTY, print its path, serve on it until the serve ends or Ctrl-C.
-fn serve_on_pty<F, Fut>(what: &str, serve: F) -> Result<ExitCode>
+/// With `hold_slave` the emulator keeps the client end open itself, so the
+/// master never sees a client leave; without, the serve loop must take the
+/// master's EIO as "no client" (and drops what was on its way to the last).
+fn serve_on_pty<F, Fut>(what: &str, hold_slave: bool, serve: F) -> Result<ExitCode>
 where
     F: FnOnce(tokio_serial::SerialStream) -> Fut,
     Fut: std::future::Future<Output = std::io::Result<()>>,
@@ -158,7 +164,7 @@ where
         println!("{}", pty.path);
         std::io::stdout().flush().ok();
         eprintln!("rig emulate: {what} on {}; Ctrl-C stops", pty.path);
-        let _hold_open = pty.slave;
+        let _hold_open = hold_slave.then_some(pty.slave);
         tokio::select! {
             served = serve(pty.master) => served.context("serving the pseudo-terminal")?,
             _ = shutdown_signal() => eprintln!("rig emulate: stopped"),
@@ -203,6 +209,9 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         api_mode: ApiMode::from_number(args.api_mode).expect("clap checked 1..=2"),
         pace_baud: args.pace.then_some(args.baud),
         faults,
+        fault_seed: None,
+        line_baud: args.baud,
+        clients_come_and_go: true,
     };
     let what = format!(
         "{} at address 0x{:04X} (API mode {}, {} baud{}, seed {})",
@@ -213,7 +222,7 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         if args.pace { ", paced" } else { ", unpaced" },
         args.seed
     );
-    serve_on_pty(&what, move |master| async move {
+    serve_on_pty(&what, false, move |master| async move {
         serve_robot(master, Arc::new(Mutex::new(twin)), options).await
     })
 }

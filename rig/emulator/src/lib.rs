@@ -5,7 +5,8 @@
 //!
 //! - [`robot`]: the imageproc firmware twin of TAYLRoACH on the tail–body
 //!   model: queues, control loops, sensors, flash telemetry.
-//! - [`radio`]: the XBee module in front of it, with fault injection.
+//! - [`radio`]: the XBee module in front of it, with fault injection;
+//!   [`registers`]: the AT registers it answers.
 //! - [`dyno`]: the dynamometer twin: the tail motor on a hysteresis brake
 //!   behind a DSP6001-style controller.
 //! - [`serve`]: the loop that runs both on a byte stream at 1 kHz, in real
@@ -14,6 +15,7 @@
 pub mod dyno;
 pub mod faults;
 pub mod radio;
+pub mod registers;
 pub mod robot;
 pub mod serve;
 

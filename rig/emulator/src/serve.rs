@@ -25,6 +25,16 @@ pub struct ServeOptions {
     pub pace_baud: Option<u32>,
     /// What to break.
     pub faults: FaultConfig,
+    /// Seed of the faults' draws; `None` takes it from the twin's seed. A
+    /// trial run again gets the same robot with other faults.
+    pub fault_seed: Option<u64>,
+    /// The serial line's rate, for the host radio's `BD` register (and the
+    /// pace, with `pace_baud`).
+    pub line_baud: u32,
+    /// The stream is a pseudo-terminal's master, which clients open and
+    /// close: a read error EIO means no client, and what was on its way to
+    /// the last one is dropped rather than handed to the next.
+    pub clients_come_and_go: bool,
 }
 
 impl Default for ServeOptions {
@@ -33,6 +43,9 @@ impl Default for ServeOptions {
             api_mode: ApiMode::Unescaped,
             pace_baud: None,
             faults: FaultConfig::default(),
+            fault_seed: None,
+            line_baud: 57600,
+            clients_come_and_go: false,
         }
     }
 }
@@ -40,6 +53,9 @@ impl Default for ServeOptions {
 /// Bytes of read-back frames the twin keeps queued at its radio: the
 /// firmware sends the next sample once the radio has taken the last.
 const READBACK_BACKLOG: usize = 160;
+
+/// The error a pseudo-terminal's master reads while no client has it open.
+const EIO: i32 = 5;
 
 /// A shared twin: `serve_robot` runs it; its owner may look at it (and move
 /// the robot about) at any time.
@@ -58,8 +74,17 @@ where
         let t = twin.lock().expect("twin lock");
         (t.config().address, t.config().seed)
     };
-    let rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5241_4449_4F00);
-    let mut radio = Radio::new(options.api_mode, address, options.faults, rng);
+    let rng = ChaCha8Rng::seed_from_u64(options.fault_seed.unwrap_or(seed) ^ 0x5241_4449_4F00);
+    let mut radio =
+        Radio::new(options.api_mode, address, options.faults, rng).with_baud(options.line_baud);
+    // The firmware hands the radio the next read-back packet while fewer
+    // than READBACK_BACKLOG bytes wait to go out; frames still in the air
+    // (a delay) do not hold it back, so a delay adds latency only.
+    let delay_ms = options.faults.reply_delay.as_millis() as usize;
+    let in_flight = match options.pace_baud {
+        None => READBACK_BACKLOG * (1 + delay_ms),
+        Some(baud) => READBACK_BACKLOG + baud as usize / 10_000 * delay_ms,
+    };
     let (mut reader, mut writer) = tokio::io::split(stream);
     let (line, mut line_out) = mpsc::channel::<Vec<u8>>(256);
     let write_task = tokio::spawn(async move {
@@ -75,12 +100,13 @@ where
     let mut ticker = tokio::time::interval(Duration::from_millis(1));
     ticker.set_missed_tick_behavior(MissedTickBehavior::Burst);
     let mut buf = vec![0u8; 4096];
+    let mut no_client = false;
     let result = loop {
         // Biased, not random: in virtual time the same run must be the
         // same bytes in the same order, every time.
         tokio::select! {
             biased;
-            read = reader.read(&mut buf) => match read {
+            read = reader.read(&mut buf), if !no_client => match read {
                 Ok(0) => break Ok(()),
                 Ok(n) => {
                     let mut t = twin.lock().expect("twin lock");
@@ -92,12 +118,24 @@ where
                         radio.to_host(&reply, now);
                     }
                 }
+                Err(e) if options.clients_come_and_go && e.raw_os_error() == Some(EIO) => {
+                    radio.client_left();
+                    no_client = true;
+                }
                 Err(e) => break Err(e),
             },
             _ = ticker.tick() => {
                 let mut t = twin.lock().expect("twin lock");
                 t.tick();
                 let now = t.clock_ms();
+                for payload in radio.poll(now) {
+                    t.handle(&payload);
+                }
+                // Look for a new client every 20 ms (a read would fail at
+                // once while there is none).
+                if no_client && now % 20 == 0 {
+                    no_client = false;
+                }
                 if let Some(at) = options.faults.reset_after
                     && !reset_done
                     && now >= at.as_millis() as u64
@@ -108,9 +146,9 @@ where
                 for reply in t.take_replies() {
                     radio.to_host(&reply, now);
                 }
-                while radio.backlog() < READBACK_BACKLOG {
+                while radio.backlog() < in_flight {
                     let Some(packet) = t.next_readback_packet() else { break };
-                    radio.to_host(&packet, now);
+                    radio.to_host_acknowledged(&packet, now);
                 }
                 if let Some(rate) = bytes_per_ms {
                     credit += rate;
@@ -130,8 +168,9 @@ where
                 credit = credit.min(rate);
             }
         }
-        // A host that stops reading overflows the line, as a UART would.
-        if !bytes.is_empty() && line.try_send(bytes).is_err() && line.is_closed() {
+        // A host that stops reading overflows the line, as a UART would;
+        // with no client at all, the bytes go nowhere.
+        if !bytes.is_empty() && !no_client && line.try_send(bytes).is_err() && line.is_closed() {
             break Ok(());
         }
     };

@@ -1,6 +1,7 @@
 //! The legs as the firmware runs them: the move queue and the closed-loop
-//! thrust command set a leg frequency, which the leg motors follow with a
-//! lag; the legged steering loop holds the heading (or turns at a set rate)
+//! thrust command set each side's leg frequency (left and right are
+//! separate loops, as in the firmware), which the leg motors follow with a
+//! lag; the body runs at their mean; the legged steering loop holds the heading (or turns at a set rate)
 //! with a yaw moment the legs can only push so hard.
 //!
 //! Units of the twin's steering loop: moment = (kp·e − kd·ė)·10⁻⁵ N·m, e the
@@ -18,7 +19,7 @@ pub const STEERING_SHARE: f64 = 0.3;
 struct Running {
     segment: MoveSegment,
     elapsed_ms: u32,
-    start_hz: f64,
+    start_hz: [f64; 2],
 }
 
 /// The legs' queue, set point and steering state.
@@ -26,10 +27,14 @@ struct Running {
 pub struct Legs {
     queue: VecDeque<MoveSegment>,
     running: Option<Running>,
-    thrust: Option<(f64, u32)>,
-    /// Leg frequency the motors have reached, Hz.
+    /// Closed-loop thrust per side: set point (Hz) and time left (ms).
+    thrust: [Option<(f64, u32)>; 2],
+    /// Mean leg frequency of the two sides, Hz: what the body runs at.
     pub frequency: f64,
+    /// Leg frequency each side's motor has reached, Hz (left, right).
+    pub sides: [f64; 2],
     setpoint: f64,
+    side_setpoints: [f64; 2],
     steering_gains: PidGains,
     heading_ref: Option<f64>,
     /// Steering moment last applied, N·m.
@@ -50,8 +55,8 @@ impl Legs {
             if s.kind == MoveKind::QueueFlush {
                 self.queue.clear();
                 self.running = None;
-                if self.thrust.is_none() {
-                    self.setpoint = 0.0;
+                if self.thrust == [None, None] {
+                    self.set_sides([0.0; 2]);
                 }
             } else {
                 self.queue.push_back(*s);
@@ -59,29 +64,42 @@ impl Legs {
         }
     }
 
-    /// Run both sides at a set point for a time (counts → Hz by `per_hz`).
+    /// Run each side at its set point for its time (counts → Hz by
+    /// `per_hz`).
     pub fn thrust(&mut self, c: &SetThrustClosedLoop, per_hz: f64) {
-        let hz = f64::from(c.left.max(c.right)) / per_hz;
-        let ms = u32::from(c.left_ms.max(c.right_ms));
-        self.thrust = (ms > 0 && hz > 0.0).then_some((hz, ms));
-        if self.thrust.is_none() && self.running.is_none() {
+        let side = |counts: i16, ms: u16| {
+            let hz = f64::from(counts) / per_hz;
+            (ms > 0 && hz > 0.0).then_some((hz, u32::from(ms)))
+        };
+        self.thrust = [side(c.left, c.left_ms), side(c.right, c.right_ms)];
+        if self.thrust == [None, None] && self.running.is_none() {
             // Zero thrust with nothing queued: the set point drops at once.
-            self.setpoint = 0.0;
+            self.set_sides([0.0; 2]);
         }
+    }
+
+    fn set_sides(&mut self, hz: [f64; 2]) {
+        self.side_setpoints = hz;
+        self.setpoint = 0.5 * (hz[0] + hz[1]);
+    }
+
+    /// Each side's set point, Hz (left, right).
+    pub fn side_setpoints(&self) -> [f64; 2] {
+        self.side_setpoints
     }
 
     /// Stop at once: queue, thrust, set point.
     pub fn clear(&mut self) {
         self.queue.clear();
         self.running = None;
-        self.thrust = None;
-        self.setpoint = 0.0;
+        self.thrust = [None, None];
+        self.set_sides([0.0; 2]);
         self.heading_ref = None;
     }
 
     /// Whether anything is commanded.
     pub fn busy(&self) -> bool {
-        self.running.is_some() || !self.queue.is_empty() || self.thrust.is_some()
+        self.running.is_some() || !self.queue.is_empty() || self.thrust != [None, None]
     }
 
     /// The current set point, Hz.
@@ -107,33 +125,45 @@ impl Legs {
             self.running = Some(Running {
                 segment,
                 elapsed_ms: 0,
-                start_hz: self.setpoint,
+                start_hz: self.side_setpoints,
             });
         }
         let mut steering = None;
         if let Some(mut run) = self.running {
             let s = run.segment;
-            let target = f64::from(s.input_left.max(s.input_right)) / per_hz;
-            self.setpoint = match s.kind {
-                MoveKind::Idle => 0.0,
-                MoveKind::Ramp => {
-                    let f = (f64::from(run.elapsed_ms) / f64::from(s.duration_ms.max(1))).min(1.0);
-                    run.start_hz + (target - run.start_hz) * f
+            let f = (f64::from(run.elapsed_ms) / f64::from(s.duration_ms.max(1))).min(1.0);
+            let side = |input: i16, start: f64| {
+                let target = f64::from(input) / per_hz;
+                match s.kind {
+                    MoveKind::Idle => 0.0,
+                    MoveKind::Ramp => start + (target - start) * f,
+                    _ => target,
                 }
-                _ => target,
             };
+            self.set_sides([
+                side(s.input_left, run.start_hz[0]),
+                side(s.input_right, run.start_hz[1]),
+            ]);
             if s.steering_type != 0 {
                 steering = Some(f64::from(s.steering_rate) / 14.375);
             }
             run.elapsed_ms += 1;
             self.running = (run.elapsed_ms < s.duration_ms).then_some(run);
-        } else if let Some((hz, ms)) = self.thrust {
-            self.setpoint = hz;
-            self.thrust = (ms > 1).then_some((hz, ms - 1));
         } else {
-            self.setpoint = 0.0;
+            let mut hz = [0.0; 2];
+            for (side, thrust) in self.thrust.iter_mut().enumerate() {
+                if let Some((f, ms)) = *thrust {
+                    hz[side] = f;
+                    *thrust = (ms > 1).then_some((f, ms - 1));
+                }
+            }
+            self.set_sides(hz);
         }
-        self.frequency += (self.setpoint - self.frequency) * (1e-3 / lag_s).min(1.0);
+        let follow = (1e-3 / lag_s).min(1.0);
+        for (f, target) in self.sides.iter_mut().zip(self.side_setpoints) {
+            *f += (target - *f) * follow;
+        }
+        self.frequency = 0.5 * (self.sides[0] + self.sides[1]);
         self.steering_moment = match steering {
             None => {
                 self.heading_ref = None;
@@ -207,6 +237,38 @@ mod tests {
         );
         let m = legs.tick(100.0, 0.02, 0.5, 0.0, 1e-3);
         assert!((m + 2.5e-4).abs() < 1e-12, "{m}");
+    }
+
+    #[test]
+    fn left_and_right_are_separate_loops() {
+        // Regression: L = 800, R = 200 counts ran (and read back) as 800, 800.
+        let mut legs = Legs::default();
+        legs.thrust(
+            &SetThrustClosedLoop {
+                left: 800,
+                left_ms: 500,
+                right: 200,
+                right_ms: 200,
+                telemetry_samples: 0,
+            },
+            100.0,
+        );
+        legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+        assert_eq!(legs.side_setpoints(), [8.0, 2.0]);
+        for _ in 0..200 {
+            legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+        }
+        assert_eq!(legs.side_setpoints(), [8.0, 0.0], "the right side's 200 ms are up");
+        let mut seg = run(0.0, 100, false);
+        seg.input_left = 300;
+        seg.input_right = 900;
+        legs.push(&[seg]);
+        for _ in 0..100 {
+            legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+        }
+        assert_eq!(legs.side_setpoints(), [3.0, 9.0]);
+        assert!(legs.sides[1] > 8.5 && legs.sides[0] < 3.5, "{:?}", legs.sides);
+        assert!((legs.frequency - 0.5 * (legs.sides[0] + legs.sides[1])).abs() < 1e-12);
     }
 
     #[test]

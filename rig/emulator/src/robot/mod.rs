@@ -128,6 +128,10 @@ pub struct RobotTwin {
     flash: Vec<Vec<u8>>,
     readback: Option<(usize, usize)>,
     erase_done: Option<(u64, u32)>,
+    /// Commands that came during an erase: the firmware's main loop is busy
+    /// erasing, so they wait for it, in order.
+    waiting: VecDeque<Payload>,
+    leg_cycles_sides: [f64; 2],
     replies: VecDeque<Payload>,
     pid_gains: SetPidGains,
     environment: Environment,
@@ -164,6 +168,8 @@ impl RobotTwin {
             flash: Vec::new(),
             readback: None,
             erase_done: None,
+            waiting: VecDeque::new(),
+            leg_cycles_sides: [0.0; 2],
             replies: VecDeque::new(),
             pid_gains: SetPidGains::default(),
             environment: Environment::default(),
@@ -185,6 +191,7 @@ impl RobotTwin {
         self.recording = None;
         self.readback = None;
         self.erase_done = None;
+        self.waiting.clear();
         let bias = Normal::new(0.0, self.config.physics.gyro_bias_deg_s.max(0.0)).expect("finite");
         self.gyro_bias = bias.sample(&mut self.rng) * GYRO_COUNTS_PER_DEG_S;
         // The firmware averages the gyro at rest: its offset is the bias to
@@ -309,8 +316,13 @@ impl RobotTwin {
         ))
     }
 
-    /// Handle one payload from the host.
+    /// Handle one payload from the host. During an erase it waits until the
+    /// erase is done, as the firmware's busy main loop makes it.
     pub fn handle(&mut self, payload: &Payload) {
+        if self.erase_done.is_some() {
+            self.waiting.push_back(payload.clone());
+            return;
+        }
         let Ok(command) = HostCommand::decode(payload) else {
             // The firmware ignores what it does not understand.
             return;
@@ -409,6 +421,11 @@ impl RobotTwin {
                 <commands::EraseSectors as commands::Command>::ID,
                 data,
             ));
+            while self.erase_done.is_none()
+                && let Some(next) = self.waiting.pop_front()
+            {
+                self.handle(&next);
+            }
         }
         if !self.trial_drawn && (self.legs.busy() || self.tail.busy()) {
             self.draw_trial();
@@ -498,6 +515,9 @@ impl RobotTwin {
         self.position[0] += speed * s.theta.cos() * 1e-3;
         self.position[1] += speed * s.theta.sin() * 1e-3;
         self.leg_cycles += self.legs.frequency * 1e-3;
+        for (cycles, f) in self.leg_cycles_sides.iter_mut().zip(self.legs.sides) {
+            *cycles += f * 1e-3;
+        }
     }
 
     /// Progress along the slope: a running robot climbs while its friction
@@ -553,7 +573,6 @@ impl RobotTwin {
     fn sample(&self, index: u32) -> Vec<u8> {
         let layout = &self.config.layout;
         let per_hz = self.config.thrust_counts_per_hz;
-        let f = self.legs.frequency;
         let gyro_z = f64::from(self.gyro_counts) / GYRO_COUNTS_PER_DEG_S;
         let mut values = vec![0.0; layout.fields.len()];
         let mut set = |name: &str, v: f64| {
@@ -563,20 +582,22 @@ impl RobotTwin {
         };
         set("sampleIndex", f64::from(index));
         set("timestamp", self.clock_ms as f64 * 1e-3);
-        set("inputL", self.legs.setpoint() * per_hz);
-        set("inputR", self.legs.setpoint() * per_hz);
-        set("dcL", (f / 20.0 * 4000.0).min(4000.0));
-        set("dcR", (f / 20.0 * 4000.0).min(4000.0));
+        let [set_l, set_r] = self.legs.side_setpoints();
+        let [f_l, f_r] = self.legs.sides;
+        set("inputL", set_l * per_hz);
+        set("inputR", set_r * per_hz);
+        set("dcL", (f_l / 20.0 * 4000.0).min(4000.0));
+        set("dcR", (f_r / 20.0 * 4000.0).min(4000.0));
         set("gyroZ", gyro_z);
         set("gyroAvg", self.gyro_offset / GYRO_COUNTS_PER_DEG_S);
         set("accelZ", if self.environment.airborne { 0.0 } else { 1.0 });
-        set("bemfL", f * 50.0);
-        set("bemfR", f * 50.0);
+        set("bemfL", f_l * 50.0);
+        set("bemfR", f_r * 50.0);
         set("steerIn", self.legs.steering_error);
         set("steerOut", self.legs.steering_moment * 1e5);
         set("Vbatt", 3.7 * self.battery);
-        set("motorCountL", self.leg_cycles.floor());
-        set("motorCountR", self.leg_cycles.floor());
+        set("motorCountL", self.leg_cycles_sides[0].floor());
+        set("motorCountR", self.leg_cycles_sides[1].floor());
         set("yawAngle", self.yaw_estimate_deg);
         set("tailAngle", self.encoder_deg);
         set("tailCmd", self.commanded_effort * 100.0);

@@ -119,6 +119,53 @@ fn erase_is_echoed_only_when_done() {
 }
 
 #[test]
+fn a_command_during_an_erase_waits_for_it_to_finish() {
+    // Regression: an erase finished in the background and wiped flash in
+    // the middle of the recording a telemetry start began at once after it
+    // (187 of 450 samples). The firmware erases in its main loop, so the
+    // start is handled only after the erase.
+    let mut twin = RobotTwin::new(config());
+    twin.handle(&EraseSectors(450).payload());
+    twin.handle(&StartTelemetry(450).payload());
+    run_ms(&mut twin, 49);
+    assert_eq!(twin.flash_len(), 0, "still erasing, not yet recording");
+    run_ms(&mut twin, 1);
+    assert_eq!(twin.take_replies(), vec![EraseSectors(450).payload()]);
+    run_ms(&mut twin, 3000);
+    assert_eq!(twin.flash_len(), 450, "the whole recording survives");
+}
+
+#[test]
+fn left_and_right_inputs_read_back_as_sent() {
+    // Regression: L = 800, R = 200 read back as 800, 800.
+    let mut twin = RobotTwin::new(config());
+    twin.handle(
+        &rig_wire::commands::SetThrustClosedLoop {
+            left: 800,
+            left_ms: 500,
+            right: 200,
+            right_ms: 500,
+            telemetry_samples: 30,
+        }
+        .payload(),
+    );
+    run_ms(&mut twin, 300);
+    let layout = Layout::builtin("taylroach-v1").unwrap();
+    twin.handle(&FlashReadback(30).payload());
+    let last = twin.next_readback_packet().map(|_| ()).and_then(|_| {
+        std::iter::from_fn(|| twin.next_readback_packet()).last()
+    });
+    let sample = layout.decode(&last.unwrap().data).unwrap();
+    assert_eq!(sample.get(&layout, "inputL"), Some(800.0));
+    assert_eq!(sample.get(&layout, "inputR"), Some(200.0));
+    let (dc_l, dc_r) = (
+        sample.get(&layout, "dcL").unwrap(),
+        sample.get(&layout, "dcR").unwrap(),
+    );
+    assert!(dc_l > 3.5 * dc_r, "the left motor runs faster: {dc_l} vs {dc_r}");
+}
+
+#[test]
 fn software_reset_answers_and_clears_the_queues() {
     let mut twin = RobotTwin::new(config());
     twin.handle(
