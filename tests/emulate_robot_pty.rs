@@ -4,45 +4,14 @@
 //! second test writes frames composed byte by byte from the reference (not
 //! with rig's encoder) and checks the raw bytes that come back.
 
+mod common;
+use common::emulator::emulator;
 use rig_devices::transport::open_serial;
 use rig_devices::{ImageprocRobot, Robot, RobotLink};
 use rig_wire::Layout;
 use rig_wire::commands::{PidGains, SetPidGains, SetSteeringGains, TailSegment};
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
-
-/// The emulator as a child process, killed when dropped.
-struct Emulator {
-    child: Child,
-    path: String,
-}
-
-impl Drop for Emulator {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn emulator(extra: &[&str]) -> Emulator {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .args(["emulate", "robot", "--pty", "--seed", "5"])
-        .args(extra)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("rig runs");
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .expect("the PTY path on the first line");
-    let path = line.trim().to_string();
-    assert!(path.starts_with("/dev/"), "{path:?}");
-    Emulator { child, path }
-}
 
 #[tokio::test]
 async fn a_trial_through_the_pty_with_tokio_serial() {

@@ -1,10 +1,12 @@
 //! Helpers the integration tests share: run the built binary from the
 //! repository's root, make a scratch folder, find a run's directory and read
-//! its journal, and drive a daemon ([`daemon`]). Each test binary uses
+//! its journal, drive a daemon ([`daemon`]) and an emulated robot on a PTY
+//! ([`emulator`]). Each test binary uses
 //! some of them, hence the allow.
 #![allow(dead_code)]
 
 pub mod daemon;
+pub mod emulator;
 
 use rig_campaign::record::{Journal, RecordError};
 use std::path::{Path, PathBuf};

@@ -3,14 +3,19 @@
 //! trial on its own connection (a fresh twin per trial on the emulated
 //! station, so a trial's randomness is its own whenever it runs), its
 //! telemetry file and its result journaled before the next begins, and the
-//! robot stopped on any interruption. Called by `runner`.
+//! robot stopped on any interruption. A trial whose link fails is stopped,
+//! journaled as a failed attempt and run again, as the station's retry
+//! policy allows; it is journaled done once. Called by `runner`.
 
 use crate::protocols::RobotTrial;
 use crate::protocols::batteries::Battery;
 use crate::protocols::slope::SlopeFriction;
-use crate::record::{Device, Event, Interrupted, ProtocolDone, SlopeStep, TrialDone};
+use crate::record::{
+    Device, Event, Interrupted, ProtocolDone, ReadbackStats, SlopeStep, TrialAttemptFailed,
+    TrialDone,
+};
 use crate::runner::{Context, ProtocolResult, RunError, cancelled, trial_failed};
-use crate::trials::{TrialRobot, robot_trial, slope_trial, telemetry_csv, trial_seed};
+use crate::trials::{TrialError, TrialRobot, robot_trial, slope_trial, telemetry_csv, trial_seed};
 use rig_devices::Robot;
 
 impl Context<'_, '_> {
@@ -63,6 +68,62 @@ impl Context<'_, '_> {
         }
     }
 
+    /// Attempt `attempt` of a trial failed with `error`: stop the robot and,
+    /// for a link failure with attempts left, journal it and wait out the
+    /// backoff (`Ok`: go again). Otherwise the trial fails the run.
+    async fn attempt_failed(
+        &mut self,
+        robot: &mut TrialRobot,
+        protocol: &str,
+        trial: usize,
+        attempt: u32,
+        what: &str,
+        error: TrialError,
+    ) -> Result<(), RunError> {
+        let stopped = robot.robot.stop().await.is_ok();
+        let policy = self
+            .station
+            .robot
+            .as_ref()
+            .map(|r| r.retry)
+            .unwrap_or_default();
+        if !matches!(error, TrialError::Robot(_)) {
+            return Err(trial_failed(protocol, what, error, self.dir()));
+        }
+        let last = attempt >= policy.attempts;
+        let wait = policy.backoff * 2u32.saturating_pow(attempt - 1).min(64);
+        self.record(Event::TrialAttemptFailed(TrialAttemptFailed {
+            protocol: protocol.into(),
+            trial,
+            attempt,
+            attempts: policy.attempts,
+            error: error.to_string(),
+            robot_stopped: stopped,
+            retry_after_s: (!last).then_some(wait.as_secs_f64()),
+        }))?;
+        if last {
+            let stop = if stopped {
+                "the robot is stopped"
+            } else {
+                "the stop was NOT confirmed: switch the robot off by hand"
+            };
+            return Err(trial_failed(
+                protocol,
+                what,
+                format!("{error} (attempt {attempt} of {}; {stop})", policy.attempts),
+                self.dir(),
+            ));
+        }
+        self.observer.step(
+            protocol,
+            trial,
+            0,
+            &format!("{what}: attempt {attempt} failed ({error}); again in {wait:?}"),
+        );
+        tokio::time::sleep(wait).await;
+        Ok(())
+    }
+
     fn finish(&mut self, protocol: &str, kind: &str, steps: usize) -> Result<(), RunError> {
         self.record(Event::ProtocolDone(ProtocolDone {
             protocol: protocol.into(),
@@ -75,6 +136,23 @@ impl Context<'_, '_> {
         self.observer.protocol_finished(protocol, true);
         Ok(())
     }
+}
+
+/// How the trial's read-back went, for its journal entry.
+fn readback_stats(robot: &TrialRobot) -> Option<ReadbackStats> {
+    let r = robot.robot.last_readback()?;
+    Some(ReadbackStats {
+        requests: r.requests,
+        delivered: r.delivered,
+        packets: r.packets,
+        discarded: r.out_of_range + r.implausible,
+        conflicting: r.conflicting,
+        damaged_frames: r.damaged_frames,
+        confirmed_by_copies: r.confirmed_by_copies,
+        bytes: r.bytes,
+        seconds: r.elapsed.as_secs_f64(),
+        line_fill: robot.robot.link().line_baud.map(|b| r.line_fill(b)),
+    })
 }
 
 fn describe_trial(trial: &RobotTrial, total: usize) -> String {
@@ -97,7 +175,7 @@ pub(crate) async fn run_battery(
     let total = battery.trials.len();
     let kind = battery.kind.name();
     cx.observer.protocol_started(&battery.name, kind, total);
-    let mut ran = 0;
+    let (mut ran, mut retried) = (0, 0);
     for trial in &battery.trials {
         if cx
             .done
@@ -110,26 +188,34 @@ pub(crate) async fn run_battery(
         cx.observer.step(&battery.name, trial.index, total, &what);
         cx.identify(&battery.name).await?;
         let seed = trial_seed(cx.seed, position, trial.index);
-        let mut robot = cx.bench.robot(seed).await?;
-        let mut hands = cx.bench.hands(&robot);
-        let mut cancel = cx.cancel.clone();
-        let mut no_progress = |_| {};
-        let outcome = tokio::select! {
-            biased;
-            _ = cancelled(&mut cancel) => None,
-            r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
-        };
-        let samples = match outcome {
-            None => {
-                return Err(cx
-                    .interrupted(&mut robot, format!("{} {what}", battery.name))
-                    .await);
+        let mut attempt = 1;
+        let (robot, samples) = loop {
+            let mut robot = cx.bench.robot(seed, attempt).await?;
+            let mut hands = cx.bench.hands(&robot);
+            let mut cancel = cx.cancel.clone();
+            let mut no_progress = |_| {};
+            let outcome = tokio::select! {
+                biased;
+                _ = cancelled(&mut cancel) => None,
+                r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
+            };
+            match outcome {
+                None => {
+                    return Err(cx
+                        .interrupted(&mut robot, format!("{} {what}", battery.name))
+                        .await);
+                }
+                Some(Err(e)) => {
+                    cx.attempt_failed(&mut robot, &battery.name, trial.index, attempt, &what, e)
+                        .await?;
+                    cx.bench.give_back(robot);
+                    attempt += 1;
+                }
+                Some(Ok(samples)) => {
+                    retried += usize::from(attempt > 1);
+                    break (robot, samples);
+                }
             }
-            Some(Err(e)) => {
-                let _ = robot.robot.stop().await;
-                return Err(trial_failed(&battery.name, &what, e, cx.dir()));
-            }
-            Some(Ok(samples)) => samples,
         };
         let role = cx.station.robot.as_ref().expect("the bench had a robot");
         cx.observer
@@ -161,6 +247,7 @@ pub(crate) async fn run_battery(
             file: Some(file),
             samples: Some(samples.len()),
             steps: None,
+            readback: readback_stats(&robot),
         }))?;
         cx.observer
             .trial_done(&battery.name, trial.index, result.value, &result.unit);
@@ -171,7 +258,11 @@ pub(crate) async fn run_battery(
     Ok(ProtocolResult {
         name: battery.name.clone(),
         kind: kind.into(),
-        summary: format!("{total} trials ({ran} run now)"),
+        summary: if retried > 0 {
+            format!("{total} trials ({ran} run now, {retried} retried)")
+        } else {
+            format!("{total} trials ({ran} run now)")
+        },
     })
 }
 
@@ -193,25 +284,30 @@ pub(crate) async fn run_slope(
         cx.observer.step(&slope.name, index, total, &what);
         cx.identify(&slope.name).await?;
         let seed = trial_seed(cx.seed, position, index);
-        let mut robot = cx.bench.robot(seed).await?;
-        let mut hands = cx.bench.hands(&robot);
-        let mut cancel = cx.cancel.clone();
-        let outcome = tokio::select! {
-            biased;
-            _ = cancelled(&mut cancel) => None,
-            r = slope_trial(&mut robot.robot, &mut hands, slope, leg_hz) => Some(r),
-        };
-        let bisection = match outcome {
-            None => {
-                return Err(cx
-                    .interrupted(&mut robot, format!("{} {what}", slope.name))
-                    .await);
+        let mut attempt = 1;
+        let (robot, bisection) = loop {
+            let mut robot = cx.bench.robot(seed, attempt).await?;
+            let mut hands = cx.bench.hands(&robot);
+            let mut cancel = cx.cancel.clone();
+            let outcome = tokio::select! {
+                biased;
+                _ = cancelled(&mut cancel) => None,
+                r = slope_trial(&mut robot.robot, &mut hands, slope, leg_hz) => Some(r),
+            };
+            match outcome {
+                None => {
+                    return Err(cx
+                        .interrupted(&mut robot, format!("{} {what}", slope.name))
+                        .await);
+                }
+                Some(Err(e)) => {
+                    cx.attempt_failed(&mut robot, &slope.name, index, attempt, &what, e)
+                        .await?;
+                    cx.bench.give_back(robot);
+                    attempt += 1;
+                }
+                Some(Ok(b)) => break (robot, b),
             }
-            Some(Err(e)) => {
-                let _ = robot.robot.stop().await;
-                return Err(trial_failed(&slope.name, &what, e, cx.dir()));
-            }
-            Some(Ok(b)) => b,
         };
         let mu = bisection.mu();
         cx.record(Event::TrialDone(TrialDone {
@@ -241,6 +337,7 @@ pub(crate) async fn run_slope(
                     })
                     .collect(),
             ),
+            readback: None,
         }))?;
         cx.observer
             .trial_done(&slope.name, index, mu, "dimensionless");

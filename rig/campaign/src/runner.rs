@@ -72,6 +72,11 @@ pub struct RunOptions {
     pub resume: Option<PathBuf>,
     /// The claims file's text, kept in the run for its report.
     pub claims: Option<String>,
+    /// Record every byte of the serial robot link to this capture file.
+    pub capture: Option<PathBuf>,
+    /// Play this capture to the driver instead of opening the serial
+    /// robot's port (`rig replay`).
+    pub replay: Option<std::sync::Arc<rig_devices::capture::Capture>>,
 }
 
 /// One protocol's result.
@@ -399,6 +404,8 @@ pub async fn run_campaign(
     }
     observer.run_dir(&dir);
     let mut bench = Bench::new(station);
+    bench.capture = options.capture.clone();
+    bench.replay = options.replay.clone();
     let mut cx = Context {
         store: &mut store,
         bench: &mut bench,

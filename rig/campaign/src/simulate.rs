@@ -50,7 +50,7 @@ pub fn simulate_trials(
         let mut results = Vec::with_capacity(trials.len());
         for planned in trials {
             let seed = trial_seed(seed, planned.protocol, planned.trial.index);
-            let mut robot = bench.robot(seed).await?;
+            let mut robot = bench.robot(seed, 1).await?;
             let mut hands = bench.hands(&robot);
             let mut no_progress = |_| {};
             let outcome = robot_trial(

@@ -89,7 +89,32 @@ pub struct RobotRole {
     pub address: u16,
     /// The radios' API mode.
     pub api_mode: ApiMode,
+    /// How often a trial whose link failed is tried, and the wait between.
+    pub retry: RetryPolicy,
 }
+
+/// How a trial whose link failed is run again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RetryPolicy {
+    /// Attempts at one trial, the first included (`robot.trial_attempts`).
+    pub attempts: u32,
+    /// Wait after a failed attempt (`robot.retry_backoff_s`); doubled after
+    /// each further failure of the same trial.
+    pub backoff: Duration,
+}
+
+impl Default for RetryPolicy {
+    /// Three attempts, 1 s apart, then 2 s.
+    fn default() -> Self {
+        RetryPolicy {
+            attempts: 3,
+            backoff: Duration::from_secs(1),
+        }
+    }
+}
+
+/// Most attempts a station may give one trial.
+pub const MAX_TRIAL_ATTEMPTS: i64 = 20;
 
 /// Where a telemetry layout came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -168,6 +193,8 @@ struct RawRobotRole {
     port: Option<Spanned<String>>,
     baud: Option<Spanned<i64>>,
     faults: Option<RawRobotFaults>,
+    trial_attempts: Option<Spanned<i64>>,
+    retry_backoff_s: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -179,6 +206,7 @@ struct RawRobotFaults {
     reset_after_s: Option<Spanned<f64>>,
     #[serde(default)]
     silent: bool,
+    flip_length: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -315,6 +343,10 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
                     &f.and_then(|f| f.reset_after_s.clone()),
                 )?,
                 silent: f.is_some_and(|f| f.silent),
+                flip_length: fraction(
+                    "robot.faults.flip_length",
+                    f.and_then(|f| f.flip_length.as_ref()),
+                )?,
             };
             RobotLocation::Emulated {
                 seed: raw.seed.unwrap_or(1),
@@ -396,6 +428,23 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
                 )
             })?,
     };
+    let mut retry = RetryPolicy::default();
+    if let Some(a) = &raw.trial_attempts {
+        let v = *a.get_ref();
+        if !(1..=MAX_TRIAL_ATTEMPTS).contains(&v) {
+            return Err(check.invalid(
+                a.span(),
+                format!(
+                    "robot.trial_attempts = {v} is out of range: give 1 (no retry) to {MAX_TRIAL_ATTEMPTS}"
+                ),
+            ));
+        }
+        retry.attempts = v as u32;
+    }
+    if let Some(b) = &raw.retry_backoff_s {
+        let v = check.range("robot.retry_backoff_s", b, 0.0, true, 600.0)?;
+        retry.backoff = Duration::from_secs_f64(v);
+    }
     Ok(RobotRole {
         location,
         robot,
@@ -403,6 +452,7 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
         layout_source,
         address,
         api_mode,
+        retry,
     })
 }
 

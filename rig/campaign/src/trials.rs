@@ -8,7 +8,10 @@ use crate::operator::{Console, Operator};
 use crate::protocols::slope::{Bisection, Outcome, SlopeFriction};
 use crate::protocols::{Gains, RobotTrial};
 use crate::runner::RunError;
-use crate::station::{RobotLocation, RobotRole, Station};
+use crate::station::{RobotLocation, RobotRole, SerialPort, Station};
+use rig_devices::capture::{
+    CAPTURE_VERSION, Capture, CaptureHeader, CaptureWriter, ReplayStream, Tap,
+};
 use rig_devices::transport::{BoxedStream, open_serial};
 use rig_devices::{ImageprocRobot, ReadbackProgress, Robot, RobotError, RobotLink};
 use rig_emulator::serve::SharedTwin;
@@ -51,11 +54,18 @@ pub fn trial_seed(seed: u64, protocol: usize, trial: usize) -> u64 {
 pub struct Bench<'a> {
     station: &'a Station,
     serial_robot: Option<StationRobot>,
+    /// Capture the serial robot's link to this file.
+    pub capture: Option<std::path::PathBuf>,
+    /// Play this capture instead of opening the serial robot's port.
+    pub replay: Option<Arc<Capture>>,
 }
 
 fn link(role: &RobotRole) -> RobotLink {
     let mut link = RobotLink::new(role.address, role.layout.clone());
     link.api_mode = role.api_mode;
+    if let RobotLocation::Serial(port) = &role.location {
+        link.line_baud = Some(port.baud);
+    }
     link
 }
 
@@ -65,6 +75,8 @@ impl<'a> Bench<'a> {
         Bench {
             station,
             serial_robot: None,
+            capture: None,
+            replay: None,
         }
     }
 
@@ -78,8 +90,11 @@ impl<'a> Bench<'a> {
         })
     }
 
-    /// The robot for a trial with seed `seed`.
-    pub async fn robot(&mut self, seed: u64) -> Result<TrialRobot, RunError> {
+    /// The robot for attempt `attempt` (from 1) at a trial with seed `seed`.
+    /// On the emulated station every attempt is the same robot (the same
+    /// twin seed, so a retried trial's physics is the one it would have had)
+    /// on a link whose faults draw afresh.
+    pub async fn robot(&mut self, seed: u64, attempt: u32) -> Result<TrialRobot, RunError> {
         let role = self.role()?;
         match &role.location {
             RobotLocation::Emulated { seed: own, faults } => {
@@ -92,6 +107,8 @@ impl<'a> Bench<'a> {
                 let options = ServeOptions {
                     api_mode: role.api_mode,
                     faults: *faults,
+                    fault_seed: (attempt > 1)
+                        .then(|| trial_seed(own ^ seed, usize::MAX, attempt as usize)),
                     ..ServeOptions::default()
                 };
                 tokio::spawn(serve_robot(radio, twin.clone(), options));
@@ -103,17 +120,43 @@ impl<'a> Bench<'a> {
             RobotLocation::Serial(port) => {
                 let robot = match self.serial_robot.take() {
                     Some(r) => r,
-                    None => {
-                        let stream: BoxedStream =
-                            Box::new(open_serial(&port.port, port.baud).map_err(|e| {
-                                RunError::Station(format!("the robot's radio: {e}"))
-                            })?);
-                        ImageprocRobot::new(stream, link(role))
-                    }
+                    None => ImageprocRobot::new(self.serial_stream(role, port)?, link(role)),
                 };
                 Ok(TrialRobot { robot, twin: None })
             }
         }
+    }
+
+    /// The serial robot's stream: its port (or a capture played back), with
+    /// a tap writing a capture when asked.
+    fn serial_stream(&self, role: &RobotRole, port: &SerialPort) -> Result<BoxedStream, RunError> {
+        let stream: BoxedStream = match &self.replay {
+            Some(capture) => Box::new(ReplayStream::new(capture)),
+            None => Box::new(
+                open_serial(&port.port, port.baud)
+                    .map_err(|e| RunError::Station(format!("the robot's radio: {e}")))?,
+            ),
+        };
+        let Some(path) = &self.capture else {
+            return Ok(stream);
+        };
+        let header = CaptureHeader {
+            rig_capture: CAPTURE_VERSION,
+            device: "robot".into(),
+            port: port.port.clone(),
+            baud: port.baud,
+            api_mode: role.api_mode.number(),
+            address: role.address,
+            started_utc: crate::store::utc_iso(std::time::SystemTime::now()),
+        };
+        let writer = CaptureWriter::create(path, &header).map_err(|e| {
+            RunError::Station(format!(
+                "capture {}: {} (give a file that does not exist yet)",
+                path.display(),
+                e.to_string().to_lowercase()
+            ))
+        })?;
+        Ok(Box::new(Tap::host(stream, writer)))
     }
 
     /// Ask the robot who it is, on a connection no trial uses: its own twin
@@ -122,7 +165,7 @@ impl<'a> Bench<'a> {
     pub async fn identify(&mut self) -> Result<Result<(u16, String), RobotError>, RunError> {
         let role = self.role()?;
         // The seed only flavours the twin's noise, which who-am-I never sees.
-        let mut robot = self.robot(0).await?;
+        let mut robot = self.robot(0, 1).await?;
         let answer = robot.robot.who_am_i().await;
         self.give_back(robot);
         Ok(answer.map(|id| (role.address, id)))
@@ -264,10 +307,15 @@ pub async fn robot_trial<R: Robot + Send>(
     }
     robot.erase(trial.samples).await?;
     robot.start_telemetry(trial.samples).await?;
-    robot.set_tail_queue(&trial.tail).await?;
+    // Legs first, then the tail: each queue starts when it arrives, and the
+    // tail's first segment holds the angle it is already at, so a resend of
+    // the tail queue only runs the legs longer before the flick (the
+    // protocol's margins cover one resend each). The analysis finds the
+    // actuation in the telemetry, not at a fixed time.
     if !trial.moves.is_empty() {
         robot.set_move_queue(&trial.moves).await?;
     }
+    robot.set_tail_queue(&trial.tail).await?;
     // Telemetry runs past the queues by its own margin.
     let recording = Duration::from_secs_f64(f64::from(trial.samples) / 150.0);
     tokio::time::sleep(recording.max(trial.duration) + Duration::from_millis(50)).await;

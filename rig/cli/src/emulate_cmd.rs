@@ -88,6 +88,13 @@ pub struct RobotArgs {
     /// milliseconds later (throughput is unchanged).
     #[arg(long, default_value_t = 0)]
     delay_ms: u64,
+    /// Fraction of frames, each way, whose length byte gets one bit flipped.
+    #[arg(long, default_value_t = 0.0)]
+    flip_length: f64,
+    /// Append every recording the twin saves to this file, one JSON line of
+    /// hex samples each: what it could send, to check read-back against.
+    #[arg(long, value_name = "FILE")]
+    sent_log: Option<PathBuf>,
     /// Reset the robot by itself this many milliseconds after start.
     #[arg(long)]
     reset_after_ms: Option<u64>,
@@ -98,6 +105,29 @@ pub struct RobotArgs {
     /// Hold the robot off the ground (free fall experiments).
     #[arg(long)]
     airborne: bool,
+    /// Record every byte on the PTY, both ways with times, to this new file
+    /// (docs/capture-format.md).
+    #[arg(long, value_name = "FILE")]
+    capture: Option<PathBuf>,
+}
+
+/// Every 50 ms, append the twin's new recordings to `file`: one line each,
+/// `{"samples":["hex",…]}`.
+async fn write_sent_log(twin: rig_emulator::serve::SharedTwin, mut file: std::fs::File) {
+    loop {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        let recordings = twin.lock().expect("twin lock").take_sent_log();
+        for samples in recordings {
+            let hex: Vec<String> = samples
+                .iter()
+                .map(|s| s.iter().map(|b| format!("{b:02x}")).collect())
+                .collect();
+            let line = serde_json::json!({ "samples": hex }).to_string();
+            if writeln!(file, "{line}").is_err() {
+                return;
+            }
+        }
+    }
 }
 
 fn parse_address(s: &str) -> Result<u16, String> {
@@ -180,12 +210,14 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         reply_delay: Duration::from_millis(args.delay_ms),
         reset_after: args.reset_after_ms.map(Duration::from_millis),
         silent: args.silent,
+        flip_length: args.flip_length,
     };
     if let Err(e) = faults.validate() {
         bail!(
             "--{}",
             e.replace("drop_frames", "drop")
                 .replace("corrupt_bytes", "corrupt")
+                .replace("flip_length", "flip-length")
         );
     }
     if !rig_devices::transport::COMMON_BAUDS.contains(&args.baud) {
@@ -211,7 +243,6 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         faults,
         fault_seed: None,
         line_baud: args.baud,
-        clients_come_and_go: true,
     };
     let what = format!(
         "{} at address 0x{:04X} (API mode {}, {} baud{}, seed {})",
@@ -222,7 +253,48 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         if args.pace { ", paced" } else { ", unpaced" },
         args.seed
     );
-    serve_on_pty(&what, false, move |master| async move {
-        serve_robot(master, Arc::new(Mutex::new(twin)), options).await
+    let capture = match &args.capture {
+        None => None,
+        Some(path) => {
+            let header = rig_devices::capture::CaptureHeader {
+                rig_capture: rig_devices::capture::CAPTURE_VERSION,
+                device: "robot".into(),
+                port: "emulator".into(),
+                baud: args.baud,
+                api_mode: args.api_mode,
+                address: args.addr,
+                started_utc: rig_campaign::store::utc_iso(std::time::SystemTime::now()),
+            };
+            Some(
+                rig_devices::capture::CaptureWriter::create(path, &header)
+                    .with_context(|| format!("creating the capture {}", path.display()))?,
+            )
+        }
+    };
+    let sent_log = match &args.sent_log {
+        None => None,
+        Some(path) => {
+            twin.keep_sent_log();
+            Some(
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(path)
+                    .with_context(|| format!("opening the sent log {}", path.display()))?,
+            )
+        }
+    };
+    serve_on_pty(&what, true, move |master| async move {
+        let twin = Arc::new(Mutex::new(twin));
+        if let Some(file) = sent_log {
+            tokio::spawn(write_sent_log(twin.clone(), file));
+        }
+        match capture {
+            Some(writer) => {
+                let tapped = rig_devices::capture::Tap::device(master, writer);
+                serve_robot(tapped, twin, options).await
+            }
+            None => serve_robot(master, twin, options).await,
+        }
     })
 }

@@ -23,6 +23,7 @@ mod daemon_cmd;
 mod emulate_cmd;
 mod model_cmd;
 mod out;
+mod replay_cmd;
 mod run_cmd;
 mod signals;
 mod table;
@@ -58,6 +59,8 @@ enum Command {
     Calibrate(calibrate_cmd::CalibrateArgs),
     /// Write the lab report of a run directory (report.md, report.html).
     Report(run_cmd::ReportArgs),
+    /// Play a capture of the robot link back and compare the journals.
+    Replay(replay_cmd::ReplayArgs),
     /// Queue campaigns behind a local HTTP API.
     Daemon(daemon_cmd::DaemonArgs),
     /// Submit a campaign to the daemon.
@@ -94,6 +97,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args),
         Command::Check(args) => run_cmd::check(args),
         Command::Report(args) => run_cmd::report(args),
+        Command::Replay(args) => replay_cmd::run(args),
         Command::Calibrate(args) => calibrate_cmd::run(args),
         Command::Daemon(args) => daemon_cmd::daemon(args),
         Command::Submit(args) => daemon_cmd::submit(args),

@@ -46,6 +46,11 @@ pub struct RunArgs {
     /// No progress bars.
     #[arg(long, short)]
     quiet: bool,
+    /// Record every byte of the robot's serial link, both ways with times,
+    /// to this new file (docs/capture-format.md); `rig replay` plays it
+    /// back.
+    #[arg(long, value_name = "FILE", conflicts_with = "seeds")]
+    capture: Option<PathBuf>,
 }
 
 /// A list of seeds.
@@ -165,6 +170,18 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     campaign
         .check_station(&station)
         .map_err(anyhow::Error::msg)?;
+    if let Some(path) = &args.capture
+        && !matches!(
+            station.robot.as_ref().map(|r| &r.location),
+            Some(rig_campaign::station::RobotLocation::Serial(_))
+        )
+    {
+        bail!(
+            "--capture {}: station {} has no serial robot to capture; capture an emulated robot's link with `rig emulate robot --pty --capture FILE` and a serial station naming its PTY",
+            path.display(),
+            station.name
+        );
+    }
     if let Some(Seeds(seeds)) = &args.seeds {
         return run_seeds(&args, &campaign, &station, seeds);
     }
@@ -173,6 +190,8 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         seed: Some(seed),
         resume: args.resume.clone(),
         claims: Some(rig_report::paper::PAPER.to_string()),
+        capture: args.capture.clone(),
+        replay: None,
     };
     let virtual_time = station.virtual_time();
     let mut bars = Bars {
@@ -294,6 +313,7 @@ fn run_seeds(
             seed: Some(seed),
             resume: None,
             claims: Some(rig_report::paper::PAPER.to_string()),
+            ..RunOptions::default()
         };
         let mut quiet = Bars {
             bar: None,

@@ -5,6 +5,7 @@
 //! emulated robot is reached through the same driver over an in-process pipe
 //! or a pseudo-terminal.
 
+pub mod capture;
 pub mod dyno;
 pub mod imageproc;
 pub mod readback;

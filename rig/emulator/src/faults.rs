@@ -18,8 +18,12 @@ pub struct FaultConfig {
     pub reply_delay: Duration,
     /// Robot time (since power-up) at which it resets by itself, once.
     pub reset_after: Option<Duration>,
-    /// The robot and its radio say nothing at all.
+    /// The robot is off or out of range: the host's radio answers every
+    /// request "no ACK", and nothing comes from the robot.
     pub silent: bool,
+    /// Fraction of frames, each way, whose length byte gets one bit flipped
+    /// (the fault that stalls a decoder that trusts lengths).
+    pub flip_length: f64,
 }
 
 impl FaultConfig {
@@ -28,6 +32,7 @@ impl FaultConfig {
         for (name, v) in [
             ("drop_frames", self.drop_frames),
             ("corrupt_bytes", self.corrupt_bytes),
+            ("flip_length", self.flip_length),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(format!(
@@ -41,6 +46,25 @@ impl FaultConfig {
     /// Whether this frame is lost.
     pub fn lose_frame(&self, rng: &mut ChaCha8Rng) -> bool {
         self.drop_frames > 0.0 && rng.random::<f64>() < self.drop_frames
+    }
+
+    /// Flip one bit of a length byte of the frame starting at each start
+    /// byte of `bytes`, for a fraction of them; returns how many.
+    pub fn flip_lengths(&self, rng: &mut ChaCha8Rng, bytes: &mut [u8]) -> usize {
+        if self.flip_length <= 0.0 {
+            return 0;
+        }
+        let starts: Vec<usize> = (0..bytes.len())
+            .filter(|&i| bytes[i] == rig_wire::xbee::START && i + 2 < bytes.len())
+            .collect();
+        let mut n = 0;
+        for i in starts {
+            if rng.random::<f64>() < self.flip_length {
+                bytes[i + rng.random_range(1..=2)] ^= 1 << rng.random_range(0..8);
+                n += 1;
+            }
+        }
+        n
     }
 
     /// Flip a random bit in a fraction of `bytes`; returns how many.

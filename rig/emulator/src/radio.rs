@@ -45,6 +45,8 @@ pub struct RadioStats {
     pub bytes_corrupted: u64,
     /// AT commands answered, local and remote.
     pub at_commands: u64,
+    /// Length bytes with a bit flipped, both ways.
+    pub lengths_flipped: u64,
 }
 
 /// The emulated pair of radios.
@@ -121,6 +123,7 @@ impl Radio {
     pub fn from_host(&mut self, bytes: &[u8], now_ms: u64) -> Vec<Payload> {
         let mut bytes = bytes.to_vec();
         self.stats.bytes_corrupted += self.faults.corrupt(&mut self.rng, &mut bytes) as u64;
+        self.stats.lengths_flipped += self.faults.flip_lengths(&mut self.rng, &mut bytes) as u64;
         self.decoder.feed(&bytes);
         self.last_from_host_ms = now_ms;
         self.drain_frames(now_ms)
@@ -209,8 +212,8 @@ impl Radio {
                 }
             }
             Some((long, short)) => {
-                let ours = short == self.address
-                    || (short == 0xFFFE && long == self.robot.serial());
+                let ours =
+                    short == self.address || (short == 0xFFFE && long == self.robot.serial());
                 let answered =
                     ours && !self.faults.silent && !self.faults.lose_frame(&mut self.rng);
                 let (status, value) = if answered {
@@ -281,6 +284,7 @@ impl Radio {
     fn encode(&mut self, frame: &Frame) -> Option<Vec<u8>> {
         let mut bytes = frame.encode(self.mode).ok()?;
         self.stats.bytes_corrupted += self.faults.corrupt(&mut self.rng, &mut bytes) as u64;
+        self.stats.lengths_flipped += self.faults.flip_lengths(&mut self.rng, &mut bytes) as u64;
         Some(bytes)
     }
 
@@ -422,7 +426,12 @@ mod tests {
         assert_eq!(r.backlog(), 0, "the robot says nothing");
     }
 
-    fn at(frame_id: u8, command: &[u8; 2], parameter: &[u8], remote: Option<(u64, u16)>) -> Vec<u8> {
+    fn at(
+        frame_id: u8,
+        command: &[u8; 2],
+        parameter: &[u8],
+        remote: Option<(u64, u16)>,
+    ) -> Vec<u8> {
         AtCommand {
             frame_id,
             command: *command,
@@ -499,7 +508,10 @@ mod tests {
         broken[2] ^= 0x40;
         assert!(r.from_host(&broken, 0).is_empty());
         assert!(r.poll(FRAME_GAP_MS - 1).is_empty());
-        assert!(r.poll(FRAME_GAP_MS).is_empty(), "given up: nothing after it");
+        assert!(
+            r.poll(FRAME_GAP_MS).is_empty(),
+            "given up: nothing after it"
+        );
         assert_eq!(
             r.from_host(&request(2, 0x2052), 300),
             vec![Payload::new(0x8E, vec![])],
@@ -520,7 +532,11 @@ mod tests {
         let mut got = 0;
         for t in 20..60 {
             got += frames(&r.take_for_line(usize::MAX, t)).len();
-            assert_eq!(got as u64, (t - 19).min(40), "one a millisecond, 20 ms late");
+            assert_eq!(
+                got as u64,
+                (t - 19).min(40),
+                "one a millisecond, 20 ms late"
+            );
         }
     }
 

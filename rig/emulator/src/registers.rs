@@ -178,7 +178,10 @@ mod tests {
         let mut r = Registers::new(0x0001, ApiMode::Unescaped, 57600, "RIG HOST");
         assert_eq!(r.handle(*b"CH", &[0x0F], false).0, status::OK);
         assert_eq!(r.get(*b"CH"), Some(&[0x0F][..]));
-        assert_eq!(r.handle(*b"CH", &[0x30], false).0, status::INVALID_PARAMETER);
+        assert_eq!(
+            r.handle(*b"CH", &[0x30], false).0,
+            status::INVALID_PARAMETER
+        );
         assert_eq!(r.handle(*b"SH", &[1], false).0, status::INVALID_PARAMETER);
         assert_eq!(r.handle(*b"ZZ", &[], false).0, status::INVALID_COMMAND);
         assert_eq!(r.handle(*b"PL", &[2], true).0, status::OK);

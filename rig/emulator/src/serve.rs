@@ -31,10 +31,6 @@ pub struct ServeOptions {
     /// The serial line's rate, for the host radio's `BD` register (and the
     /// pace, with `pace_baud`).
     pub line_baud: u32,
-    /// The stream is a pseudo-terminal's master, which clients open and
-    /// close: a read error EIO means no client, and what was on its way to
-    /// the last one is dropped rather than handed to the next.
-    pub clients_come_and_go: bool,
 }
 
 impl Default for ServeOptions {
@@ -45,7 +41,6 @@ impl Default for ServeOptions {
             faults: FaultConfig::default(),
             fault_seed: None,
             line_baud: 57600,
-            clients_come_and_go: false,
         }
     }
 }
@@ -54,8 +49,6 @@ impl Default for ServeOptions {
 /// firmware sends the next sample once the radio has taken the last.
 const READBACK_BACKLOG: usize = 160;
 
-/// The error a pseudo-terminal's master reads while no client has it open.
-const EIO: i32 = 5;
 
 /// A shared twin: `serve_robot` runs it; its owner may look at it (and move
 /// the robot about) at any time.
@@ -100,13 +93,12 @@ where
     let mut ticker = tokio::time::interval(Duration::from_millis(1));
     ticker.set_missed_tick_behavior(MissedTickBehavior::Burst);
     let mut buf = vec![0u8; 4096];
-    let mut no_client = false;
     let result = loop {
         // Biased, not random: in virtual time the same run must be the
         // same bytes in the same order, every time.
         tokio::select! {
             biased;
-            read = reader.read(&mut buf), if !no_client => match read {
+            read = reader.read(&mut buf) => match read {
                 Ok(0) => break Ok(()),
                 Ok(n) => {
                     let mut t = twin.lock().expect("twin lock");
@@ -118,10 +110,6 @@ where
                         radio.to_host(&reply, now);
                     }
                 }
-                Err(e) if options.clients_come_and_go && e.raw_os_error() == Some(EIO) => {
-                    radio.client_left();
-                    no_client = true;
-                }
                 Err(e) => break Err(e),
             },
             _ = ticker.tick() => {
@@ -130,11 +118,6 @@ where
                 let now = t.clock_ms();
                 for payload in radio.poll(now) {
                     t.handle(&payload);
-                }
-                // Look for a new client every 20 ms (a read would fail at
-                // once while there is none).
-                if no_client && now % 20 == 0 {
-                    no_client = false;
                 }
                 if let Some(at) = options.faults.reset_after
                     && !reset_done
@@ -168,9 +151,8 @@ where
                 credit = credit.min(rate);
             }
         }
-        // A host that stops reading overflows the line, as a UART would;
-        // with no client at all, the bytes go nowhere.
-        if !bytes.is_empty() && !no_client && line.try_send(bytes).is_err() && line.is_closed() {
+        // A host that stops reading overflows the line, as a UART would.
+        if !bytes.is_empty() && line.try_send(bytes).is_err() && line.is_closed() {
             break Ok(());
         }
     };

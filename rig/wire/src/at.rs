@@ -208,6 +208,9 @@ mod tests {
         };
         assert_eq!(api_id, 0x88);
         assert_eq!(data, vec![0x52, b'M', b'Y', 0, 0x00, 0x01]);
-        assert_eq!(AtResponse::from_frame(&through_the_line(&r.to_frame())), Some(r));
+        assert_eq!(
+            AtResponse::from_frame(&through_the_line(&r.to_frame())),
+            Some(r)
+        );
     }
 }

@@ -338,9 +338,21 @@ impl Battery {
     }
 }
 
+/// Telemetry recorded past the protocol's own duration, s: the recording
+/// starts before the move and tail queues are sent, so it must cover one
+/// resend of each (the driver's 300 ms reply timeout, twice), plus 100 ms.
+/// A link slower than that fails the trial's window, and the trial is
+/// tried again.
+pub const TELEMETRY_MARGIN_S: f64 = 0.7;
+
+/// Samples for a trial of `duration`, with [`TELEMETRY_MARGIN_S`].
 fn samples_for(duration: Duration) -> u32 {
-    (duration.as_secs_f64() * TELEMETRY_HZ).ceil() as u32 + 15
+    ((duration.as_secs_f64() + TELEMETRY_MARGIN_S) * TELEMETRY_HZ).ceil() as u32
 }
+
+/// Leg running past the protocol's end: the tail queue is sent after the
+/// legs', so a resend of it moves the flick later by up to this much, ms.
+const LEG_MARGIN_MS: u32 = 600;
 
 /// Run straight `lead_s` with steering on (or wait, held in the air), then
 /// full tail effort for `actuation_s` with steering off.
@@ -352,7 +364,7 @@ fn flick_trial(airborne: bool, hz: f64, lead_s: f64, actuation_s: f64, reset: f6
     } else {
         vec![
             run_segment(hz, lead, true),
-            run_segment(hz, act + 100, false),
+            run_segment(hz, act + 100 + LEG_MARGIN_MS, false),
         ]
     };
     let tail = vec![
@@ -387,7 +399,7 @@ fn turn_trial(hz: f64, run_s: f64, control_s: f64, command_deg: f64, reset: f64)
         reset_tail: Some((reset, RESET_TIME)),
         moves: vec![
             run_segment(hz, lead, true),
-            run_segment(hz, control + 100, false),
+            run_segment(hz, control + 100 + LEG_MARGIN_MS, false),
         ],
         tail: vec![
             TailSegment::hold(reset as f32, lead),

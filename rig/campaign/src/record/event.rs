@@ -31,6 +31,10 @@ pub enum Event {
     ProtocolStarted(ProtocolStarted),
     /// A trial finished and its result was worked out.
     TrialDone(TrialDone),
+    /// One attempt at a trial failed on the link; the robot was stopped and
+    /// the trial runs again (or, with no attempt left, the run stops). A
+    /// trial is done only by its `trial_done`.
+    TrialAttemptFailed(TrialAttemptFailed),
     /// The readings of one dyno-sweep point.
     DynoPoint(DynoPoint),
     /// A data file was written whole inside the run directory.
@@ -59,6 +63,7 @@ impl Event {
             Event::Device(_) => "device",
             Event::ProtocolStarted(_) => "protocol_started",
             Event::TrialDone(_) => "trial_done",
+            Event::TrialAttemptFailed(_) => "trial_attempt_failed",
             Event::DynoPoint(_) => "dyno_point",
             Event::FileWritten(_) => "file_written",
             Event::ProtocolDone(_) => "protocol_done",
@@ -230,6 +235,38 @@ pub struct TrialDone {
     pub samples: Option<usize>,
     /// Every step of a slope bisection.
     pub steps: Option<Vec<SlopeStep>>,
+    /// How the telemetry read-back went on the link, for robot trials.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readback: Option<ReadbackStats>,
+}
+
+/// How one trial's telemetry read-back went (the driver's rule is in
+/// `rig/devices/src/readback.rs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ReadbackStats {
+    /// FLASH_READBACK requests sent, resends included.
+    pub requests: u32,
+    /// Requests the radio reported delivered.
+    pub delivered: u32,
+    /// Telemetry packets received.
+    pub packets: u64,
+    /// Packets discarded: an index outside the request, or a value that
+    /// cannot be.
+    pub discarded: u64,
+    /// Indices that came with differing copies.
+    pub conflicting: u32,
+    /// Frames the decoder found damaged meanwhile.
+    pub damaged_frames: u64,
+    /// Whether every sample needed two agreeing copies.
+    pub confirmed_by_copies: bool,
+    /// Bytes received during the read-back.
+    pub bytes: u64,
+    /// How long it took, s (on the run's clock).
+    pub seconds: f64,
+    /// Share of the serial line's capacity the incoming bytes filled, on a
+    /// serial station.
+    pub line_fill: Option<f64>,
 }
 
 /// One reading of a dyno-sweep point.
@@ -319,6 +356,26 @@ pub struct Interrupted {
     pub motors_off: Option<bool>,
     /// Whether the dynamometer released its brake, where a sweep ran.
     pub brake_released: Option<bool>,
+}
+
+/// A failed attempt at a trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrialAttemptFailed {
+    /// The protocol's name.
+    pub protocol: String,
+    /// The trial's index in its protocol.
+    pub trial: usize,
+    /// Which attempt failed, from 1.
+    pub attempt: u32,
+    /// Attempts the station's policy allows.
+    pub attempts: u32,
+    /// What failed.
+    pub error: String,
+    /// Whether the robot acknowledged the stop sent after the failure.
+    pub robot_stopped: bool,
+    /// Seconds waited before the next attempt (none after the last).
+    pub retry_after_s: Option<f64>,
 }
 
 /// A run stopped by an error.

@@ -258,7 +258,11 @@ mod tests {
         for _ in 0..200 {
             legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
         }
-        assert_eq!(legs.side_setpoints(), [8.0, 0.0], "the right side's 200 ms are up");
+        assert_eq!(
+            legs.side_setpoints(),
+            [8.0, 0.0],
+            "the right side's 200 ms are up"
+        );
         let mut seg = run(0.0, 100, false);
         seg.input_left = 300;
         seg.input_right = 900;
@@ -267,7 +271,11 @@ mod tests {
             legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
         }
         assert_eq!(legs.side_setpoints(), [3.0, 9.0]);
-        assert!(legs.sides[1] > 8.5 && legs.sides[0] < 3.5, "{:?}", legs.sides);
+        assert!(
+            legs.sides[1] > 8.5 && legs.sides[0] < 3.5,
+            "{:?}",
+            legs.sides
+        );
         assert!((legs.frequency - 0.5 * (legs.sides[0] + legs.sides[1])).abs() < 1e-12);
     }
 

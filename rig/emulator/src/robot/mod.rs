@@ -132,6 +132,7 @@ pub struct RobotTwin {
     /// erasing, so they wait for it, in order.
     waiting: VecDeque<Payload>,
     leg_cycles_sides: [f64; 2],
+    sent_log: Option<Vec<Vec<Vec<u8>>>>,
     replies: VecDeque<Payload>,
     pid_gains: SetPidGains,
     environment: Environment,
@@ -170,6 +171,7 @@ impl RobotTwin {
             erase_done: None,
             waiting: VecDeque::new(),
             leg_cycles_sides: [0.0; 2],
+            sent_log: None,
             replies: VecDeque::new(),
             pid_gains: SetPidGains::default(),
             environment: Environment::default(),
@@ -401,6 +403,10 @@ impl RobotTwin {
     }
 
     fn start_recording(&mut self, samples: u32) {
+        if self.recording.is_some() {
+            // Cut short by a new start: what it saved could still be read.
+            self.log_recording();
+        }
         self.flash.clear();
         self.recording = Some(Recording {
             remaining: samples.min(self.config.flash_samples),
@@ -568,6 +574,30 @@ impl RobotTwin {
             rec.remaining -= 1;
         }
         self.recording = (rec.remaining > 0).then_some(rec);
+        if self.recording.is_none() {
+            self.log_recording();
+        }
+    }
+
+    fn log_recording(&mut self) {
+        if let Some(log) = &mut self.sent_log {
+            log.push(self.flash.clone());
+        }
+    }
+
+    /// Keep a copy of every recording the twin saves (complete, or cut short
+    /// by a new start), so a test can check read-back against what the
+    /// twin could send.
+    pub fn keep_sent_log(&mut self) {
+        self.sent_log.get_or_insert_with(Vec::new);
+    }
+
+    /// The recordings saved since the last call, each its samples' bytes.
+    pub fn take_sent_log(&mut self) -> Vec<Vec<Vec<u8>>> {
+        self.sent_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     fn sample(&self, index: u32) -> Vec<u8> {

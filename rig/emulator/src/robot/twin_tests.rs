@@ -152,9 +152,10 @@ fn left_and_right_inputs_read_back_as_sent() {
     run_ms(&mut twin, 300);
     let layout = Layout::builtin("taylroach-v1").unwrap();
     twin.handle(&FlashReadback(30).payload());
-    let last = twin.next_readback_packet().map(|_| ()).and_then(|_| {
-        std::iter::from_fn(|| twin.next_readback_packet()).last()
-    });
+    let last = twin
+        .next_readback_packet()
+        .map(|_| ())
+        .and_then(|_| std::iter::from_fn(|| twin.next_readback_packet()).last());
     let sample = layout.decode(&last.unwrap().data).unwrap();
     assert_eq!(sample.get(&layout, "inputL"), Some(800.0));
     assert_eq!(sample.get(&layout, "inputR"), Some(200.0));
@@ -162,7 +163,10 @@ fn left_and_right_inputs_read_back_as_sent() {
         sample.get(&layout, "dcL").unwrap(),
         sample.get(&layout, "dcR").unwrap(),
     );
-    assert!(dc_l > 3.5 * dc_r, "the left motor runs faster: {dc_l} vs {dc_r}");
+    assert!(
+        dc_l > 3.5 * dc_r,
+        "the left motor runs faster: {dc_l} vs {dc_r}"
+    );
 }
 
 #[test]
