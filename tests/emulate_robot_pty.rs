@@ -179,3 +179,53 @@ async fn api_mode_two_escapes_what_it_sends() {
     }
     assert_eq!(reply, expected, "{reply:02X?}");
 }
+
+#[tokio::test]
+async fn a_new_client_does_not_read_what_was_meant_for_the_last() {
+    // Regression: bytes the twin sent after a client closed the PTY (here a
+    // read-back it asked for and never read) reached the next client.
+    let emu = emulator(&[]);
+    let link = RobotLink::new(0x2052, Layout::builtin("taylroach-v1").unwrap());
+    {
+        let port = open_serial(&emu.path, 57600).unwrap();
+        let mut robot = ImageprocRobot::new(port, link.clone());
+        robot.start_telemetry(150).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(1100)).await;
+    }
+    {
+        let mut port = open_serial(&emu.path, 57600).unwrap();
+        // FLASH_READBACK of 150 samples, then gone without reading a byte.
+        let request = rig_wire::Frame::TxRequest16 {
+            frame_id: 0,
+            destination: 0x2052,
+            options: 0,
+            data: rig_wire::Payload::new(0x8B, 150u32.to_le_bytes().to_vec()).encode(),
+        };
+        port.write_all(&request.encode(rig_wire::ApiMode::Unescaped).unwrap())
+            .await
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    // A person (or script) opens the port again some time later; a client
+    // that opens it within milliseconds of the last one closing races the
+    // emulator's clean-up (docs in README).
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let mut port = open_serial(&emu.path, 57600).unwrap();
+    let mut stale = Vec::new();
+    let mut buf = [0u8; 4096];
+    while let Ok(Ok(n)) =
+        tokio::time::timeout(Duration::from_millis(300), port.read(&mut buf)).await
+    {
+        if n == 0 {
+            break;
+        }
+        stale.extend_from_slice(&buf[..n]);
+    }
+    assert!(
+        stale.is_empty(),
+        "{} bytes meant for the last client reached this one",
+        stale.len()
+    );
+    let mut robot = ImageprocRobot::new(port, link);
+    assert!(robot.who_am_i().await.unwrap().contains("TAYLRoACH"));
+}

@@ -26,12 +26,27 @@ impl Context<'_, '_> {
         if self.identified {
             return Ok(());
         }
-        let dir = self.dir();
-        let (address, id) = self
-            .bench
-            .identify()
-            .await?
-            .map_err(|e| trial_failed(protocol, "identifying the robot", e, dir))?;
+        // A link that loses the answer is given the trials' retry policy.
+        let policy = self.retry_policy();
+        let mut attempt = 1;
+        let (address, id) = loop {
+            match self.bench.identify(attempt).await? {
+                Ok(found) => break found,
+                Err(_) if attempt < policy.attempts => {
+                    tokio::time::sleep(policy.backoff * 2u32.saturating_pow(attempt - 1).min(64))
+                        .await;
+                    attempt += 1;
+                }
+                Err(e) => {
+                    return Err(trial_failed(
+                        protocol,
+                        "identifying the robot",
+                        format!("{e} (attempt {attempt} of {})", policy.attempts),
+                        self.dir(),
+                    ));
+                }
+            }
+        };
         self.identified = true;
         self.record(Event::Device(Device {
             role: "robot".into(),
@@ -68,6 +83,15 @@ impl Context<'_, '_> {
         }
     }
 
+    /// The station's retry policy.
+    fn retry_policy(&self) -> crate::station::RetryPolicy {
+        self.station
+            .robot
+            .as_ref()
+            .map(|r| r.retry)
+            .unwrap_or_default()
+    }
+
     /// Attempt `attempt` of a trial failed with `error`: stop the robot and,
     /// for a link failure with attempts left, journal it and wait out the
     /// backoff (`Ok`: go again). Otherwise the trial fails the run.
@@ -81,12 +105,7 @@ impl Context<'_, '_> {
         error: TrialError,
     ) -> Result<(), RunError> {
         let stopped = robot.robot.stop().await.is_ok();
-        let policy = self
-            .station
-            .robot
-            .as_ref()
-            .map(|r| r.retry)
-            .unwrap_or_default();
+        let policy = self.retry_policy();
         if !matches!(error, TrialError::Robot(_)) {
             return Err(trial_failed(protocol, what, error, self.dir()));
         }

@@ -162,10 +162,13 @@ impl<'a> Bench<'a> {
     /// Ask the robot who it is, on a connection no trial uses: its own twin
     /// on the emulated station (so the exchange shifts no trial's
     /// randomness), the radio on the lab's. Returns its address and answer.
-    pub async fn identify(&mut self) -> Result<Result<(u16, String), RobotError>, RunError> {
+    pub async fn identify(
+        &mut self,
+        attempt: u32,
+    ) -> Result<Result<(u16, String), RobotError>, RunError> {
         let role = self.role()?;
         // The seed only flavours the twin's noise, which who-am-I never sees.
-        let mut robot = self.robot(0, 1).await?;
+        let mut robot = self.robot(0, attempt).await?;
         let answer = robot.robot.who_am_i().await;
         self.give_back(robot);
         Ok(answer.map(|id| (role.address, id)))

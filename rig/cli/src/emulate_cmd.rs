@@ -9,8 +9,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use rig_campaign::fixtures::{load_layout, load_robot};
 use rig_emulator::{
-    DynoFaults, DynoTwin, DynoTwinConfig, Environment, FaultConfig, RobotTwin, ServeOptions,
-    TwinConfig, serve_dyno, serve_robot,
+    ClientEvents, Clients, DynoFaults, DynoTwin, DynoTwinConfig, Environment, FaultConfig,
+    RobotTwin, ServeOptions, TwinConfig, serve_dyno, serve_robot_to_clients,
 };
 use rig_wire::ApiMode;
 use std::io::Write;
@@ -111,6 +111,72 @@ pub struct RobotArgs {
     capture: Option<PathBuf>,
 }
 
+/// Watch the PTY's path for clients opening and closing it (inotify): the
+/// serve loop learns how many have it open, and the discard flushes what the
+/// PTY holds for its reader, so a new client never reads the bytes meant for
+/// one that left.
+fn watch_clients(path: &str) -> std::io::Result<ClientEvents> {
+    use nix::sys::inotify::{AddWatchFlags, InitFlags, Inotify};
+    use nix::sys::termios;
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    // Our own handle on the client end, opened before the watch so that it
+    // is not seen, for reading away what waits for a reader.
+    let own = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(nix::libc::O_NONBLOCK | nix::libc::O_NOCTTY)
+        .open(path)?;
+    let inotify = Inotify::init(InitFlags::IN_CLOEXEC).map_err(std::io::Error::from)?;
+    inotify
+        .add_watch(path, AddWatchFlags::IN_OPEN | AddWatchFlags::IN_CLOSE)
+        .map_err(std::io::Error::from)?;
+    let (open, watcher) = tokio::sync::watch::channel(Clients::default());
+    std::thread::spawn(move || {
+        // Events are taken in order, not counted: inotify merges an event
+        // into an identical one not yet read, so opens and closes need not
+        // pair up. The last one says whether a client is there.
+        let mut state = Clients::default();
+        while let Ok(events) = inotify.read_events() {
+            for e in events {
+                if e.mask.contains(AddWatchFlags::IN_OPEN) {
+                    state.present = true;
+                } else if e.mask.intersects(AddWatchFlags::IN_CLOSE) {
+                    state.present = false;
+                    state.closes += 1;
+                }
+            }
+            if open.send(state).is_err() {
+                return;
+            }
+        }
+    });
+    Ok(ClientEvents {
+        open: watcher,
+        discard: Box::new(move || {
+            // The line discipline holds 4 KiB and refills from the PTY's
+            // buffers as it empties: read until it stays empty.
+            let mut buf = [0u8; 4096];
+            let mut quiet = 0;
+            // A client that left may have put the line back in canonical
+            // mode, where binary bytes wait for a newline: raw, to read.
+            if let Ok(mut t) = termios::tcgetattr(&own) {
+                termios::cfmakeraw(&mut t);
+                let _ = termios::tcsetattr(&own, termios::SetArg::TCSANOW, &t);
+            }
+            while quiet < 3 {
+                match (&own).read(&mut buf) {
+                    Ok(n) if n > 0 => quiet = 0,
+                    _ => {
+                        quiet += 1;
+                        std::thread::sleep(std::time::Duration::from_millis(2));
+                    }
+                }
+            }
+        }),
+    })
+}
+
 /// Every 50 ms, append the twin's new recordings to `file`: one line each,
 /// `{"samples":["hex",…]}`.
 async fn write_sent_log(twin: rig_emulator::serve::SharedTwin, mut file: std::fs::File) {
@@ -170,7 +236,7 @@ fn dyno(args: DynoArgs) -> Result<ExitCode> {
     serve_on_pty(
         &format!("{} on a DSP6001 twin", motor.name),
         true,
-        move |master| async move {
+        move |master, _| async move {
             serve_dyno(master, Arc::new(Mutex::new(DynoTwin::new(config))), faults).await
         },
     )
@@ -182,7 +248,7 @@ fn dyno(args: DynoArgs) -> Result<ExitCode> {
 /// master's EIO as "no client" (and drops what was on its way to the last).
 fn serve_on_pty<F, Fut>(what: &str, hold_slave: bool, serve: F) -> Result<ExitCode>
 where
-    F: FnOnce(tokio_serial::SerialStream) -> Fut,
+    F: FnOnce(tokio_serial::SerialStream, String) -> Fut,
     Fut: std::future::Future<Output = std::io::Result<()>>,
 {
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -196,7 +262,7 @@ where
         eprintln!("rig emulate: {what} on {}; Ctrl-C stops", pty.path);
         let _hold_open = hold_slave.then_some(pty.slave);
         tokio::select! {
-            served = serve(pty.master) => served.context("serving the pseudo-terminal")?,
+            served = serve(pty.master, pty.path.clone()) => served.context("serving the pseudo-terminal")?,
             _ = shutdown_signal() => eprintln!("rig emulate: stopped"),
         }
         Ok(ExitCode::SUCCESS)
@@ -284,17 +350,26 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
             )
         }
     };
-    serve_on_pty(&what, true, move |master| async move {
+    serve_on_pty(&what, true, move |master, path| async move {
         let twin = Arc::new(Mutex::new(twin));
         if let Some(file) = sent_log {
             tokio::spawn(write_sent_log(twin.clone(), file));
         }
+        // Without inotify the twin still serves; only a client that left
+        // may leave bytes for the next.
+        let clients = watch_clients(&path)
+            .map_err(|e| {
+                eprintln!(
+                    "rig emulate: cannot watch {path} for clients ({e}): output meant for a client that closed it may reach the next"
+                )
+            })
+            .ok();
         match capture {
             Some(writer) => {
                 let tapped = rig_devices::capture::Tap::device(master, writer);
-                serve_robot(tapped, twin, options).await
+                serve_robot_to_clients(tapped, twin, options, clients).await
             }
-            None => serve_robot(master, twin, options).await,
+            None => serve_robot_to_clients(master, twin, options, clients).await,
         }
     })
 }

@@ -23,4 +23,4 @@ pub use dyno::{DynoFaults, DynoTwin, DynoTwinConfig, serve_dyno};
 pub use faults::FaultConfig;
 pub use radio::Radio;
 pub use robot::{Environment, GroundModel, RobotTwin, TwinConfig};
-pub use serve::{ServeOptions, serve_robot};
+pub use serve::{ClientEvents, Clients, ServeOptions, serve_robot, serve_robot_to_clients};

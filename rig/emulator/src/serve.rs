@@ -13,7 +13,7 @@ use rig_wire::xbee::ApiMode;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, watch};
 use tokio::time::MissedTickBehavior;
 
 /// How to serve.
@@ -49,10 +49,40 @@ impl Default for ServeOptions {
 /// firmware sends the next sample once the radio has taken the last.
 const READBACK_BACKLOG: usize = 160;
 
+/// Clients coming and going on a pseudo-terminal, for a serve loop that must
+/// not hand one client what was meant for the last.
+pub struct ClientEvents {
+    /// Whether a client has the PTY open, and how often one has closed it.
+    pub open: watch::Receiver<Clients>,
+    /// Discards what the PTY still holds for its reader (called once the
+    /// serve loop's own queued output is dropped).
+    pub discard: Box<dyn Fn() + Send + Sync>,
+}
+
+/// What a PTY's client events say.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Clients {
+    /// Whether a client has it open (after the last event).
+    pub present: bool,
+    /// Closes seen so far: each makes what was queued for the reader stale.
+    pub closes: u64,
+}
 
 /// A shared twin: `serve_robot` runs it; its owner may look at it (and move
 /// the robot about) at any time.
 pub type SharedTwin = Arc<Mutex<RobotTwin>>;
+
+/// Resolves when `watch` changes; never without one, or once it can change
+/// no more.
+async fn changed<T>(watch: &mut Option<watch::Receiver<T>>) {
+    let alive = match watch {
+        Some(w) => w.changed().await.is_ok(),
+        None => false,
+    };
+    if !alive {
+        std::future::pending::<()>().await;
+    }
+}
 
 /// Serve `twin` on `stream` until the host side closes it.
 pub async fn serve_robot<S>(
@@ -63,6 +93,31 @@ pub async fn serve_robot<S>(
 where
     S: AsyncRead + AsyncWrite + Send + 'static,
 {
+    serve_robot_to_clients(stream, twin, options, None).await
+}
+
+/// [`serve_robot`] on a PTY whose clients come and go: when the last one
+/// closes it, whatever was on its way to it (in the radio, in the line's
+/// queue, in the PTY) is dropped, and so is output while no client has it
+/// open, as a real radio's output to a closed port is lost. Bytes from the
+/// host prove a client is there, whatever the events say so far.
+pub async fn serve_robot_to_clients<S>(
+    stream: S,
+    twin: SharedTwin,
+    options: ServeOptions,
+    clients: Option<ClientEvents>,
+) -> std::io::Result<()>
+where
+    S: AsyncRead + AsyncWrite + Send + 'static,
+{
+    let (mut open, discard) = match clients {
+        Some(c) => (Some(c.open), Some(c.discard)),
+        None => (None, None),
+    };
+    let mut writer_open = open.clone();
+    // Without client events, the stream's far end is always there.
+    let mut present = open.is_none();
+    let mut closes = 0;
     let (address, seed) = {
         let t = twin.lock().expect("twin lock");
         (t.config().address, t.config().seed)
@@ -81,8 +136,47 @@ where
     let (mut reader, mut writer) = tokio::io::split(stream);
     let (line, mut line_out) = mpsc::channel::<Vec<u8>>(256);
     let write_task = tokio::spawn(async move {
-        while let Some(bytes) = line_out.recv().await {
-            if writer.write_all(&bytes).await.is_err() || writer.flush().await.is_err() {
+        let mut flushed = 0;
+        let mut stale = move |open: &Option<watch::Receiver<Clients>>| {
+            let closes = open.as_ref().map_or(0, |o| o.borrow().closes);
+            let stale = closes != flushed;
+            flushed = closes;
+            stale
+        };
+        loop {
+            let bytes = tokio::select! {
+                biased;
+                () = changed(&mut writer_open) => {
+                    if stale(&writer_open) {
+                        while line_out.try_recv().is_ok() {}
+                        if let Some(discard) = &discard {
+                            discard();
+                        }
+                    }
+                    continue;
+                }
+                bytes = line_out.recv() => bytes,
+            };
+            let Some(bytes) = bytes else { break };
+            // A write blocked on a PTY nobody reads gives way when its
+            // client is gone: what it holds is stale.
+            let written = tokio::select! {
+                biased;
+                () = changed(&mut writer_open) => {
+                    if stale(&writer_open) {
+                        while line_out.try_recv().is_ok() {}
+                        if let Some(discard) = &discard {
+                            discard();
+                        }
+                    }
+                    continue;
+                }
+                w = async {
+                    writer.write_all(&bytes).await?;
+                    writer.flush().await
+                } => w,
+            };
+            if written.is_err() {
                 break;
             }
         }
@@ -101,6 +195,7 @@ where
             read = reader.read(&mut buf) => match read {
                 Ok(0) => break Ok(()),
                 Ok(n) => {
+                    present = true;
                     let mut t = twin.lock().expect("twin lock");
                     let now = t.clock_ms();
                     for payload in radio.from_host(&buf[..n], now) {
@@ -112,6 +207,14 @@ where
                 }
                 Err(e) => break Err(e),
             },
+            () = changed(&mut open) => {
+                let now = open.as_ref().map(|o| *o.borrow()).unwrap_or_default();
+                present = now.present;
+                if now.closes != closes {
+                    closes = now.closes;
+                    radio.client_left();
+                }
+            }
             _ = ticker.tick() => {
                 let mut t = twin.lock().expect("twin lock");
                 t.tick();
@@ -151,8 +254,9 @@ where
                 credit = credit.min(rate);
             }
         }
-        // A host that stops reading overflows the line, as a UART would.
-        if !bytes.is_empty() && line.try_send(bytes).is_err() && line.is_closed() {
+        // A host that stops reading overflows the line, as a UART would;
+        // with no client, the bytes are lost.
+        if present && !bytes.is_empty() && line.try_send(bytes).is_err() && line.is_closed() {
             break Ok(());
         }
     };
