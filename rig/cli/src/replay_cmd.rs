@@ -14,7 +14,7 @@ use rig_campaign::record::{Event, Journal};
 use rig_campaign::runner::{Observer, RunOptions};
 use rig_campaign::station::RobotLocation;
 use rig_campaign::{load_run, run_campaign};
-use rig_devices::capture::Capture;
+use rig_devices::capture::read_capture;
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -86,7 +86,7 @@ fn short(v: &Value) -> String {
 
 /// Replay a capture.
 pub fn run(args: ReplayArgs) -> Result<ExitCode> {
-    let capture = Capture::read(&args.capture)?;
+    let capture = read_capture(&args.capture)?;
     let recorded = load_run(&args.run)?;
     let Some(RobotLocation::Serial(port)) = recorded.station.robot.as_ref().map(|r| &r.location)
     else {

@@ -4,12 +4,10 @@
 //! run's host logic can be run again without the hardware (`rig replay`),
 //! and captures of the link at its worst become driver tests.
 //!
-//! The format (`docs/capture-format.md`) is JSON lines: a header
-//! `{"rig_capture":1,"device":"robot",…}`, then one record per read or write
-//! `{"t":0.012345,"d":"h2d","x":"7e0007…"}`: `t` seconds since the capture
-//! began (tokio time, so a virtual-time run captures virtual time), `d` the
-//! direction (`h2d` host to device, `d2h` device to host), `x` the bytes in
-//! hex, as they were read or written (one read's chunk per record).
+//! The format (`docs/capture-format.md`, codec in `rig_wire::capture`) is
+//! JSON lines: a header, then one record per read or write with its time
+//! (tokio time, so a virtual-time run captures virtual time), direction and
+//! bytes, as they were read or written (one read's chunk per record).
 //!
 //! Replay keeps the capture's causality and timing: the device's bytes of a
 //! record are handed over once the host has written every byte it wrote
@@ -17,7 +15,6 @@
 //! in the capture. What the host writes must be the captured bytes; the
 //! first difference fails the link with a message saying where.
 
-use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::io::Write;
 use std::path::Path;
@@ -27,71 +24,10 @@ use std::task::{Context, Poll, Waker};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::time::{Instant, Sleep};
 
-/// The capture format's version.
-pub const CAPTURE_VERSION: u32 = 1;
+pub use rig_wire::capture::{CAPTURE_VERSION, Capture, CaptureHeader, Direction, Record, hex};
 
 /// Most bytes a capture file may have, so a replay never loads a huge one.
 pub const MAX_CAPTURE_BYTES: u64 = 256 << 20;
-
-/// The first line of a capture.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CaptureHeader {
-    /// Format version, [`CAPTURE_VERSION`].
-    pub rig_capture: u32,
-    /// Which device's link: `robot`.
-    pub device: String,
-    /// Where it was captured: a port path, or `emulator`.
-    pub port: String,
-    /// The line's baud rate.
-    pub baud: u32,
-    /// The XBee API mode.
-    pub api_mode: u8,
-    /// The robot's address.
-    pub address: u16,
-    /// When the capture began, UTC.
-    pub started_utc: String,
-}
-
-/// Which way bytes went.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Direction {
-    /// Host to device.
-    #[serde(rename = "h2d")]
-    HostToDevice,
-    /// Device to host.
-    #[serde(rename = "d2h")]
-    DeviceToHost,
-}
-
-/// One read or write.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawRecord {
-    t: f64,
-    d: Direction,
-    x: String,
-}
-
-/// One read or write, decoded.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Record {
-    /// Seconds since the capture began.
-    pub t: f64,
-    /// Which way.
-    pub direction: Direction,
-    /// The bytes.
-    pub bytes: Vec<u8>,
-}
-
-/// A whole capture.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Capture {
-    /// Its header.
-    pub header: CaptureHeader,
-    /// Its records, in order.
-    pub records: Vec<Record>,
-}
 
 /// A capture file that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -103,89 +39,25 @@ pub struct CaptureError {
     pub message: String,
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn unhex(text: &str) -> Option<Vec<u8>> {
-    if !text.len().is_multiple_of(2) {
-        return None;
+/// Read a capture file (regular file, at most [`MAX_CAPTURE_BYTES`]).
+pub fn read_capture(path: &Path) -> Result<Capture, CaptureError> {
+    let file = path.display().to_string();
+    let fail = |message: String| CaptureError {
+        file: file.clone(),
+        message,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string().to_lowercase()))?;
+    if !meta.is_file() {
+        return Err(fail("not a regular file".into()));
     }
-    (0..text.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(text.get(i..i + 2)?, 16).ok())
-        .collect()
-}
-
-impl Capture {
-    /// Read a capture file (regular file, at most [`MAX_CAPTURE_BYTES`]).
-    pub fn read(path: &Path) -> Result<Capture, CaptureError> {
-        let file = path.display().to_string();
-        let fail = |message: String| CaptureError {
-            file: file.clone(),
-            message,
-        };
-        let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string().to_lowercase()))?;
-        if !meta.is_file() {
-            return Err(fail("not a regular file".into()));
-        }
-        if meta.len() > MAX_CAPTURE_BYTES {
-            return Err(fail(format!(
-                "{} bytes is over the limit of {MAX_CAPTURE_BYTES}",
-                meta.len()
-            )));
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| fail(e.to_string().to_lowercase()))?;
-        Capture::parse(&text).map_err(fail)
+    if meta.len() > MAX_CAPTURE_BYTES {
+        return Err(fail(format!(
+            "{} bytes is over the limit of {MAX_CAPTURE_BYTES}",
+            meta.len()
+        )));
     }
-
-    /// Parse a capture's text.
-    pub fn parse(text: &str) -> Result<Capture, String> {
-        let mut lines = text.lines().enumerate();
-        let (_, first) = lines.next().ok_or("empty: no header line")?;
-        let header: CaptureHeader = serde_json::from_str(first)
-            .map_err(|e| format!("line 1: not a capture header: {e}"))?;
-        if header.rig_capture != CAPTURE_VERSION {
-            return Err(format!(
-                "line 1: rig_capture = {} is not a version this rig reads (give {CAPTURE_VERSION})",
-                header.rig_capture
-            ));
-        }
-        let mut records = Vec::new();
-        let mut last_t = 0.0;
-        for (i, line) in lines {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let raw: RawRecord = serde_json::from_str(line)
-                .map_err(|e| format!("line {}: not a record: {e}", i + 1))?;
-            if !(raw.t.is_finite() && raw.t >= last_t) {
-                return Err(format!(
-                    "line {}: t = {} goes back in time (the line before was {last_t})",
-                    i + 1,
-                    raw.t
-                ));
-            }
-            last_t = raw.t;
-            let bytes = unhex(&raw.x)
-                .ok_or_else(|| format!("line {}: x is not an even number of hex digits", i + 1))?;
-            records.push(Record {
-                t: raw.t,
-                direction: raw.d,
-                bytes,
-            });
-        }
-        Ok(Capture { header, records })
-    }
-
-    /// The bytes one way, all of them in order.
-    pub fn bytes(&self, direction: Direction) -> Vec<u8> {
-        self.records
-            .iter()
-            .filter(|r| r.direction == direction)
-            .flat_map(|r| r.bytes.iter().copied())
-            .collect()
-    }
+    let text = std::fs::read_to_string(path).map_err(|e| fail(e.to_string().to_lowercase()))?;
+    Capture::parse(&text).map_err(fail)
 }
 
 /// Where a tap writes: a capture file, one flushed line per record, so a
@@ -209,7 +81,7 @@ impl CaptureWriter {
             .create_new(true)
             .open(path)?;
         let mut out = std::io::BufWriter::new(file);
-        serde_json::to_writer(&mut out, header)?;
+        out.write_all(Capture::header_line(header).as_bytes())?;
         out.write_all(b"\n")?;
         out.flush()?;
         Ok(CaptureWriter {
@@ -230,13 +102,10 @@ impl CaptureWriter {
         if sink.failed.is_some() {
             return;
         }
-        let raw = RawRecord {
-            t: sink.started.elapsed().as_secs_f64(),
-            d: direction,
-            x: hex(bytes),
-        };
-        let written = serde_json::to_writer(&mut sink.out, &raw)
-            .map_err(std::io::Error::from)
+        let line = Capture::record_line(sink.started.elapsed().as_secs_f64(), direction, bytes);
+        let written = sink
+            .out
+            .write_all(line.as_bytes())
             .and_then(|()| sink.out.write_all(b"\n"))
             .and_then(|()| sink.out.flush());
         if let Err(e) = written {

@@ -338,7 +338,11 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> Robot for ImageprocRobot<S> {
     }
 
     async fn set_move_queue(&mut self, segments: &[MoveSegment]) -> Result<(), RobotError> {
-        for chunk in segments.chunks(SetMoveQueue::MAX_PER_PACKET) {
+        // A flush first, in the same packet: a copy applied twice (its TX
+        // status lost, so sent again) then queues the segments once.
+        let mut all = vec![flush_segment()];
+        all.extend_from_slice(segments);
+        for chunk in all.chunks(SetMoveQueue::MAX_PER_PACKET) {
             self.delivered(&SetMoveQueue(chunk.to_vec())).await?;
         }
         Ok(())
@@ -378,20 +382,24 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> Robot for ImageprocRobot<S> {
             telemetry_samples: 0,
         };
         let thrust = self.delivered(&zero).await;
-        let flush = MoveSegment {
-            input_left: 0,
-            input_right: 0,
-            duration_ms: 0,
-            kind: MoveKind::QueueFlush,
-            params: [0; 3],
-            steering_type: 0,
-            steering_rate: 0,
-        };
-        let legs = self.delivered(&SetMoveQueue(vec![flush])).await;
+        let legs = self.delivered(&SetMoveQueue(vec![flush_segment()])).await;
         // An idle segment of no duration: the tail queue's flush.
         let idle = TailSegment::idle(0);
         let tail = self.delivered(&SetTailQueue(vec![idle])).await;
         thrust.and(legs).and(tail)
+    }
+}
+
+/// The move queue's flush: clears what is queued and running.
+fn flush_segment() -> MoveSegment {
+    MoveSegment {
+        input_left: 0,
+        input_right: 0,
+        duration_ms: 0,
+        kind: MoveKind::QueueFlush,
+        params: [0; 3],
+        steering_type: 0,
+        steering_rate: 0,
     }
 }
 

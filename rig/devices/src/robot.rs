@@ -134,7 +134,8 @@ pub trait Robot {
         duration: Duration,
         telemetry_samples: u16,
     ) -> impl Future<Output = Result<(), RobotError>> + Send;
-    /// Append segments to the leg motion queue.
+    /// Replace the leg motion queue with `segments` (the driver flushes it
+    /// first, so a resent copy does not queue them twice).
     fn set_move_queue(
         &mut self,
         segments: &[MoveSegment],

@@ -5,6 +5,7 @@
 //! - [`xbee`]: XBee 802.15.4 API frames (mode 1 and escaped mode 2) and a
 //!   streaming decoder that resynchronises after garbage.
 //! - [`at`]: AT command frames, local and remote, and their answers.
+//! - [`capture`]: the text format of link captures.
 //! - [`payload`]: the imageproc payload `[status][type][data]` inside RF data.
 //! - [`commands`]: one type per imageproc command, with its encoding, its
 //!   decoding and what the robot sends back.
@@ -12,6 +13,7 @@
 //! - [`magtrol`]: the dynamometer controller's ASCII command lines.
 
 pub mod at;
+pub mod capture;
 pub mod commands;
 pub mod magtrol;
 pub mod payload;

@@ -318,3 +318,33 @@ fn same_seed_same_bytes() {
     assert_eq!(run(9), run(9));
     assert_ne!(run(9), run(10), "the seed matters");
 }
+
+#[test]
+fn a_move_queue_that_starts_with_a_flush_runs_once_when_it_arrives_twice() {
+    // The driver puts a flush first, so a copy sent again because its TX
+    // status was lost does not double the run.
+    use rig_wire::commands::{MoveKind, MoveSegment, SetMoveQueue};
+    let segment = |kind, ms| MoveSegment {
+        input_left: 1000,
+        input_right: 1000,
+        duration_ms: ms,
+        kind,
+        params: [0; 3],
+        steering_type: 0,
+        steering_rate: 0,
+    };
+    let packet = SetMoveQueue(vec![
+        segment(MoveKind::QueueFlush, 0),
+        segment(MoveKind::Constant, 300),
+    ])
+    .payload();
+    let mut twin = RobotTwin::new(config());
+    twin.handle(&packet);
+    run_ms(&mut twin, 100);
+    twin.handle(&packet);
+    run_ms(&mut twin, 301);
+    assert!(
+        twin.motors_off(),
+        "one 300 ms run after the last copy, not two"
+    );
+}
