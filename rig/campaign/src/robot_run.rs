@@ -16,7 +16,7 @@ use crate::record::{
 };
 use crate::runner::{Context, ProtocolResult, RunError, cancelled, trial_failed};
 use crate::trials::{TrialError, TrialRobot, robot_trial, slope_trial, telemetry_csv, trial_seed};
-use rig_devices::Robot;
+use rig_devices::{Robot, RobotError};
 
 impl Context<'_, '_> {
     /// Record the robot's identification once per process, for provenance.
@@ -32,7 +32,7 @@ impl Context<'_, '_> {
         let (address, id) = loop {
             match self.bench.identify(attempt).await? {
                 Ok(found) => break found,
-                Err(_) if attempt < policy.attempts => {
+                Err(RobotError::NotConfirmed { .. }) if attempt < policy.attempts => {
                     tokio::time::sleep(policy.backoff * 2u32.saturating_pow(attempt - 1).min(64))
                         .await;
                     attempt += 1;
@@ -92,33 +92,40 @@ impl Context<'_, '_> {
             .unwrap_or_default()
     }
 
-    /// Attempt `attempt` of a trial failed with `error`: stop the robot and,
-    /// for a link failure with attempts left, journal it and wait out the
-    /// backoff (`Ok`: go again). Otherwise the trial fails the run.
+    /// Attempt `at.attempt` of a trial failed with `error`: stop the robot
+    /// and, for a failure of the link (a command never confirmed, samples
+    /// that never came, telemetry that missed the actuation after resends)
+    /// with attempts left, journal it (with the attempt's telemetry `file`,
+    /// if kept) and wait out the backoff (`Ok`: go again). Anything else (a
+    /// broken stream, a bad argument, the operator) fails the run at once.
     async fn attempt_failed(
         &mut self,
         robot: &mut TrialRobot,
-        protocol: &str,
-        trial: usize,
-        attempt: u32,
-        what: &str,
+        at: &Attempt<'_>,
         error: TrialError,
+        file: Option<String>,
     ) -> Result<(), RunError> {
         let stopped = robot.robot.stop().await.is_ok();
         let policy = self.retry_policy();
-        if !matches!(error, TrialError::Robot(_)) {
-            return Err(trial_failed(protocol, what, error, self.dir()));
+        let link_failed = matches!(
+            error,
+            TrialError::Robot(RobotError::NotConfirmed { .. } | RobotError::MissingSamples { .. })
+                | TrialError::LateActuation { .. }
+        );
+        if !link_failed {
+            return Err(trial_failed(at.protocol, at.what, error, self.dir()));
         }
-        let last = attempt >= policy.attempts;
-        let wait = policy.backoff * 2u32.saturating_pow(attempt - 1).min(64);
+        let last = at.attempt >= policy.attempts;
+        let wait = policy.backoff * 2u32.saturating_pow(at.attempt - 1).min(64);
         self.record(Event::TrialAttemptFailed(TrialAttemptFailed {
-            protocol: protocol.into(),
-            trial,
-            attempt,
+            protocol: at.protocol.into(),
+            trial: at.trial,
+            attempt: at.attempt,
             attempts: policy.attempts,
             error: error.to_string(),
             robot_stopped: stopped,
             retry_after_s: (!last).then_some(wait.as_secs_f64()),
+            file,
         }))?;
         if last {
             let stop = if stopped {
@@ -127,20 +134,32 @@ impl Context<'_, '_> {
                 "the stop was NOT confirmed: switch the robot off by hand"
             };
             return Err(trial_failed(
-                protocol,
-                what,
-                format!("{error} (attempt {attempt} of {}; {stop})", policy.attempts),
+                at.protocol,
+                at.what,
+                format!(
+                    "{error} (attempt {} of {}; {stop})",
+                    at.attempt, policy.attempts
+                ),
                 self.dir(),
             ));
         }
         self.observer.step(
-            protocol,
-            trial,
+            at.protocol,
+            at.trial,
             0,
-            &format!("{what}: attempt {attempt} failed ({error}); again in {wait:?}"),
+            &format!(
+                "{}: attempt {} failed ({error}); again in {wait:?}",
+                at.what, at.attempt
+            ),
         );
-        tokio::time::sleep(wait).await;
-        Ok(())
+        let mut cancel = self.cancel.clone();
+        tokio::select! {
+            biased;
+            _ = cancelled(&mut cancel) => {
+                Err(self.interrupted(robot, format!("{} {} (waiting to try again)", at.protocol, at.what)).await)
+            }
+            _ = tokio::time::sleep(wait) => Ok(()),
+        }
     }
 
     fn finish(&mut self, protocol: &str, kind: &str, steps: usize) -> Result<(), RunError> {
@@ -167,11 +186,20 @@ fn readback_stats(robot: &TrialRobot) -> Option<ReadbackStats> {
         discarded: r.out_of_range + r.implausible,
         conflicting: r.conflicting,
         damaged_frames: r.damaged_frames,
+        skipped_bytes: r.skipped_bytes,
         confirmed_by_copies: r.confirmed_by_copies,
         bytes: r.bytes,
         seconds: r.elapsed.as_secs_f64(),
         line_fill: robot.robot.link().line_baud.map(|b| r.line_fill(b)),
     })
+}
+
+/// Which attempt at which trial, for [`Context::attempt_failed`].
+struct Attempt<'a> {
+    protocol: &'a str,
+    trial: usize,
+    attempt: u32,
+    what: &'a str,
 }
 
 fn describe_trial(trial: &RobotTrial, total: usize) -> String {
@@ -207,9 +235,11 @@ pub(crate) async fn run_battery(
         cx.observer.step(&battery.name, trial.index, total, &what);
         cx.identify(&battery.name).await?;
         let seed = trial_seed(cx.seed, position, trial.index);
+        let role = cx.station.robot.as_ref().expect("the bench had a robot");
         let mut attempt = 1;
-        let (robot, samples) = loop {
+        let (robot, samples, result) = loop {
             let mut robot = cx.bench.robot(seed, attempt).await?;
+            let resends_before = robot.robot.resends();
             let mut hands = cx.bench.hands(&robot);
             let mut cancel = cx.cancel.clone();
             let mut no_progress = |_| {};
@@ -225,26 +255,68 @@ pub(crate) async fn run_battery(
                         .await);
                 }
                 Some(Err(e)) => {
-                    cx.attempt_failed(&mut robot, &battery.name, trial.index, attempt, &what, e)
-                        .await?;
+                    let at = Attempt {
+                        protocol: &battery.name,
+                        trial: trial.index,
+                        attempt,
+                        what: &what,
+                    };
+                    cx.attempt_failed(&mut robot, &at, e, None).await?;
                     cx.bench.give_back(robot);
                     attempt += 1;
                 }
                 Some(Ok(samples)) => {
-                    retried += usize::from(attempt > 1);
-                    break (robot, samples);
+                    let result =
+                        cx.evaluator
+                            .evaluate(trial, &role.layout, &samples, &role.robot.params);
+                    let resends = robot.robot.resends() - resends_before;
+                    match result {
+                        Ok(result) => {
+                            retried += usize::from(attempt > 1);
+                            break (robot, samples, result);
+                        }
+                        // Resends moved the actuation out of the recording:
+                        // the link failed this attempt, not the protocol.
+                        // Its telemetry is kept beside the trial's.
+                        Err(why) if resends > 0 && attempt < cx.retry_policy().attempts => {
+                            let file = format!(
+                                "{}/trial-{:04}-attempt-{attempt}.csv",
+                                battery.name, trial.index
+                            );
+                            cx.write_data(&file, &telemetry_csv(&role.layout, &samples))?;
+                            let e = TrialError::LateActuation { resends, why };
+                            let at = Attempt {
+                                protocol: &battery.name,
+                                trial: trial.index,
+                                attempt,
+                                what: &what,
+                            };
+                            cx.attempt_failed(&mut robot, &at, e, Some(file)).await?;
+                            cx.bench.give_back(robot);
+                            attempt += 1;
+                        }
+                        Err(why) => {
+                            let file = format!("{}/trial-{:04}.csv", battery.name, trial.index);
+                            cx.write_data(&file, &telemetry_csv(&role.layout, &samples))?;
+                            let _ = robot.robot.stop().await;
+                            let why = if attempt > 1 {
+                                format!(
+                                    "{why} (attempt {attempt} of {})",
+                                    cx.retry_policy().attempts
+                                )
+                            } else {
+                                why
+                            };
+                            return Err(trial_failed(&battery.name, &what, why, cx.dir()));
+                        }
+                    }
                 }
             }
         };
-        let role = cx.station.robot.as_ref().expect("the bench had a robot");
         cx.observer
             .telemetry(&battery.name, trial.index, &role.layout, &samples);
-        let result = cx
-            .evaluator
-            .evaluate(trial, &role.layout, &samples, &role.robot.params);
         let file = format!("{}/trial-{:04}.csv", battery.name, trial.index);
         cx.write_data(&file, &telemetry_csv(&role.layout, &samples))?;
-        let result = result.map_err(|e| trial_failed(&battery.name, &what, e, cx.dir()))?;
         let value = result.value.is_finite().then_some(result.value);
         cx.record(Event::TrialDone(TrialDone {
             protocol: battery.name.clone(),
@@ -320,8 +392,13 @@ pub(crate) async fn run_slope(
                         .await);
                 }
                 Some(Err(e)) => {
-                    cx.attempt_failed(&mut robot, &slope.name, index, attempt, &what, e)
-                        .await?;
+                    let at = Attempt {
+                        protocol: &slope.name,
+                        trial: index,
+                        attempt,
+                        what: &what,
+                    };
+                    cx.attempt_failed(&mut robot, &at, e, None).await?;
                     cx.bench.give_back(robot);
                     attempt += 1;
                 }

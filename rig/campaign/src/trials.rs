@@ -199,6 +199,15 @@ pub enum TrialError {
     /// The operator could not be asked.
     #[error("operator: {0}")]
     Operator(#[from] std::io::Error),
+    /// The link resent commands, and the telemetry then missed what the
+    /// analysis needs (the actuation came too late for the recording).
+    #[error("{resends} commands were sent again on the link, and then {why}")]
+    LateActuation {
+        /// Commands resent during the attempt.
+        resends: u64,
+        /// What the analysis could not find.
+        why: String,
+    },
 }
 
 impl Hands {

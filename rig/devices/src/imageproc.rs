@@ -88,6 +88,7 @@ pub struct ImageprocRobot<S> {
     frame_id: u8,
     pub(crate) last_readback: Option<crate::readback::ReadbackReport>,
     pub(crate) bytes_in: u64,
+    resends: u64,
 }
 
 impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
@@ -100,6 +101,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
             frame_id: 0,
             last_readback: None,
             bytes_in: 0,
+            resends: 0,
         }
     }
 
@@ -112,6 +114,12 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
     /// and time.
     pub fn last_readback(&self) -> Option<&crate::readback::ReadbackReport> {
         self.last_readback.as_ref()
+    }
+
+    /// Commands sent again so far (a try after the first), over the
+    /// driver's life: each one moved what follows it later.
+    pub fn resends(&self) -> u64 {
+        self.resends
     }
 
     /// The link settings.
@@ -157,11 +165,18 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
         deadline: Instant,
     ) -> Result<Option<Frame>, RobotError> {
         let mut buf = [0u8; 512];
+        let mut quiet_since_expiry = false;
         loop {
             if let Some(frame) = self.decoder.next_frame() {
                 return Ok(Some(frame));
             }
             let partial = self.decoder.pending() > 0;
+            // The line has been quiet since the last expiry: a frame that
+            // starts inside the one given up has had its gap too.
+            if partial && quiet_since_expiry {
+                self.decoder.expire();
+                continue;
+            }
             let wait = if partial {
                 deadline.min(Instant::now() + self.link.frame_gap)
             } else {
@@ -170,6 +185,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
             match tokio::time::timeout_at(wait, self.stream.read(&mut buf)).await {
                 Err(_) if partial && wait < deadline => {
                     self.decoder.expire();
+                    quiet_since_expiry = true;
                 }
                 Err(_) => return Ok(None),
                 Ok(Ok(0)) => {
@@ -179,6 +195,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
                     )));
                 }
                 Ok(Ok(n)) => {
+                    quiet_since_expiry = false;
                     self.bytes_in += n as u64;
                     self.decoder.feed(&buf[..n]);
                 }
@@ -206,7 +223,10 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> ImageprocRobot<S> {
         mut judge: impl FnMut(&Self, &Frame, u8) -> Verdict<T> + Send,
     ) -> Result<T, RobotError> {
         let mut last = String::from("never sent");
-        for _ in 0..self.link.tries {
+        for try_ in 0..self.link.tries {
+            if try_ > 0 {
+                self.resends += 1;
+            }
             let id = self.send(&payload).await?;
             let deadline = Instant::now() + timeout;
             last = format!("no reply within {} ms", timeout.as_millis());
@@ -349,7 +369,11 @@ impl<S: AsyncRead + AsyncWrite + Unpin + Send> Robot for ImageprocRobot<S> {
     }
 
     async fn set_tail_queue(&mut self, segments: &[TailSegment]) -> Result<(), RobotError> {
-        for chunk in segments.chunks(SetTailQueue::MAX_PER_PACKET) {
+        // An idle segment of no duration first: the tail queue's flush (as
+        // in `stop`), so a resent copy does not queue the segments twice.
+        let mut all = vec![TailSegment::idle(0)];
+        all.extend_from_slice(segments);
+        for chunk in all.chunks(SetTailQueue::MAX_PER_PACKET) {
             self.delivered(&SetTailQueue(chunk.to_vec())).await?;
         }
         Ok(())

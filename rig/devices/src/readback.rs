@@ -10,15 +10,17 @@
 //! - an index is settled by two identical copies (the copy seen most often,
 //!   when copies differ; a tie waits for another copy), or by one copy when
 //!   nothing on the link was damaged during this read-back (no bad checksum,
-//!   false length, broken frame, timed-out frame, or discarded packet);
+//!   false length, broken frame, timed-out frame, byte outside a frame, or
+//!   discarded packet);
 //! - settled samples must have increasing timestamps; a pair that does not
 //!   needs two agreeing copies each;
-//! - requests go on, each up to the last unsettled index, while the radio
-//!   reports the request delivered (a request reported "no ACK" is sent
-//!   again), until every index is settled, or three requests in a row bring
-//!   no copy of an unsettled index (the robot has nothing more to send), or
-//!   the request limit or the time budget is spent: twelve times a full
-//!   read-back's time on the line plus 10 s, when the baud rate is known.
+//! - requests go on, each up to the last unsettled index (a request the
+//!   radio reports "no ACK" is sent again, up to the link's tries), until
+//!   every index is settled, or three requests in a row bring no copy of an
+//!   unsettled index (the robot has nothing more to send), or the request
+//!   limit or the time budget is spent: twelve times a full read-back's time
+//!   on the line plus 10 s, when the baud rate is known (the budget also
+//!   ends a request that is still gathering).
 
 use crate::imageproc::ImageprocRobot;
 use crate::robot::{ReadbackProgress, RobotError};
@@ -48,6 +50,9 @@ pub struct ReadbackReport {
     pub conflicting: u32,
     /// Frames the decoder found damaged during the read-back.
     pub damaged_frames: u64,
+    /// Bytes it skipped outside any frame meanwhile: on a serial line with
+    /// one radio at each end, only a broken frame leaves them.
+    pub skipped_bytes: u64,
     /// Whether damage made every sample need two agreeing copies.
     pub confirmed_by_copies: bool,
     /// Bytes received during the read-back.
@@ -68,6 +73,7 @@ impl ReadbackReport {
     }
 }
 
+/// Broken frames the decoder saw.
 fn damage(s: DecoderStats) -> u64 {
     s.bad_checksum + s.bad_length + s.malformed + s.timed_out
 }
@@ -107,6 +113,7 @@ pub(crate) async fn read_back<S: AsyncRead + AsyncWrite + Unpin + Send>(
     let started = Instant::now();
     let bytes_before = robot.bytes_in;
     let damage_before = damage(robot.decoder.stats());
+    let skipped_before = robot.decoder.stats().skipped_bytes;
     let layout = robot.link.layout.clone();
     let budget = robot
         .link
@@ -122,7 +129,11 @@ pub(crate) async fn read_back<S: AsyncRead + AsyncWrite + Unpin + Send>(
     let mut fruitless = 0;
     let outcome = loop {
         report.damaged_frames = damage(robot.decoder.stats()) - damage_before;
-        let noisy = report.damaged_frames > 0 || report.implausible > 0 || report.out_of_range > 0;
+        report.skipped_bytes = robot.decoder.stats().skipped_bytes - skipped_before;
+        let noisy = report.damaged_frames > 0
+            || report.skipped_bytes > 0
+            || report.implausible > 0
+            || report.out_of_range > 0;
         report.confirmed_by_copies = noisy;
         let settled = settle_all(&layout, &copies, &mut strict, noisy);
         let unsettled: Vec<u32> = (0..samples)
@@ -152,7 +163,8 @@ pub(crate) async fn read_back<S: AsyncRead + AsyncWrite + Unpin + Send>(
             });
         }
         let wanted: Vec<bool> = settled.iter().map(Option::is_none).collect();
-        let progressed = request(robot, last + 1, &wanted, &mut copies, &mut report).await?;
+        let until = budget.map(|b| started + b);
+        let progressed = request(robot, last + 1, &wanted, &mut copies, &mut report, until).await?;
         fruitless = if progressed { 0 } else { fruitless + 1 };
     };
     report.bytes = robot.bytes_in - bytes_before;
@@ -202,16 +214,19 @@ fn settle_all(
     }
 }
 
-/// One FLASH_READBACK of the first `count` samples: sent again while the
-/// radio reports it undelivered, then packets gathered until the last one
-/// asked for comes or the robot goes quiet. Returns whether any copy of a
-/// `wanted` index came.
+/// One FLASH_READBACK of the first `count` samples: sent again (up to the
+/// link's tries) while the radio reports it undelivered, then packets
+/// gathered until the last one asked for comes, the robot goes quiet, or
+/// `until` (the read-back's budget) passes. A packet of an index past this
+/// request but within the read-back (from an earlier, longer request) is a
+/// copy like any other. Returns whether any copy of a `wanted` index came.
 async fn request<S: AsyncRead + AsyncWrite + Unpin + Send>(
     robot: &mut ImageprocRobot<S>,
     count: u32,
     wanted: &[bool],
     copies: &mut [Vec<Copy>],
     report: &mut ReadbackReport,
+    until: Option<Instant>,
 ) -> Result<bool, RobotError> {
     let payload = FlashReadback(count).payload();
     let mut id = robot.send(&payload).await?;
@@ -220,7 +235,8 @@ async fn request<S: AsyncRead + AsyncWrite + Unpin + Send>(
     let mut progressed = false;
     let layout = robot.link.layout.clone();
     loop {
-        let deadline = Instant::now() + robot.link.reply_timeout;
+        let quiet = Instant::now() + robot.link.reply_timeout;
+        let deadline = until.map_or(quiet, |u| quiet.min(u));
         let Some(frame) = robot.next_frame(deadline).await? else {
             return Ok(progressed);
         };
@@ -249,7 +265,7 @@ async fn request<S: AsyncRead + AsyncWrite + Unpin + Send>(
         };
         report.packets += 1;
         let index = layout.index_of(&sample);
-        if index >= count {
+        if index as usize >= copies.len() {
             report.out_of_range += 1;
             continue;
         }
@@ -266,7 +282,7 @@ async fn request<S: AsyncRead + AsyncWrite + Unpin + Send>(
             }),
         }
         progressed |= wanted[index as usize];
-        if index + 1 >= count {
+        if index + 1 == count {
             return Ok(progressed);
         }
     }

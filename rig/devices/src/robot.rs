@@ -134,13 +134,16 @@ pub trait Robot {
         duration: Duration,
         telemetry_samples: u16,
     ) -> impl Future<Output = Result<(), RobotError>> + Send;
-    /// Replace the leg motion queue with `segments` (the driver flushes it
-    /// first, so a resent copy does not queue them twice).
+    /// Replace the leg motion queue with `segments`. The driver puts a flush
+    /// in the first packet, so a resent copy of it does not queue them twice;
+    /// a queue longer than one packet (3 segments after the flush) is sent in
+    /// several, and a resent later packet is queued again.
     fn set_move_queue(
         &mut self,
         segments: &[MoveSegment],
     ) -> impl Future<Output = Result<(), RobotError>> + Send;
-    /// Append segments to the tail queue.
+    /// Replace the tail queue with `segments`, with the same flush first and
+    /// the same care for longer queues (5 segments fit after the flush).
     fn set_tail_queue(
         &mut self,
         segments: &[TailSegment],

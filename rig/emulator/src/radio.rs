@@ -110,6 +110,12 @@ impl Radio {
         self.backlog
     }
 
+    /// Bytes at the host radio's serial output, ready for the line now
+    /// (not those still in the air).
+    pub fn ready(&self) -> usize {
+        self.line.iter().map(Vec::len).sum()
+    }
+
     /// The host went away: what was on its way to it is gone, and so is any
     /// partial frame from it.
     pub fn client_left(&mut self) {
@@ -203,17 +209,26 @@ impl Radio {
                         .to_frame(),
                     );
                 }
-                // A new API mode holds from the next frame on.
+                // A new API mode holds from the next frame on: bytes already
+                // here after this frame are read in it.
                 if let Some(mode) = self.host.api_mode()
                     && mode != self.mode
                 {
                     self.mode = mode;
+                    let rest = self.decoder.take_pending();
                     self.decoder = FrameDecoder::new(mode);
+                    self.decoder.feed(&rest);
                 }
             }
             Some((long, short)) => {
                 let ours =
                     short == self.address || (short == 0xFFFE && long == self.robot.serial());
+                // An answer names the radio that gave it.
+                let source = if ours {
+                    (self.robot.serial(), self.robot.my())
+                } else {
+                    (long, short)
+                };
                 let answered =
                     ours && !self.faults.silent && !self.faults.lose_frame(&mut self.rng);
                 let (status, value) = if answered {
@@ -229,7 +244,7 @@ impl Radio {
                     command: c.command,
                     status,
                     value,
-                    remote: Some((long, short)),
+                    remote: Some(source),
                 }
                 .to_frame();
                 if answered {

@@ -159,24 +159,32 @@ where
             };
             let Some(bytes) = bytes else { break };
             // A write blocked on a PTY nobody reads gives way when its
-            // client is gone: what it holds is stale.
-            let written = tokio::select! {
-                biased;
-                () = changed(&mut writer_open) => {
-                    if stale(&writer_open) {
-                        while line_out.try_recv().is_ok() {}
-                        if let Some(discard) = &discard {
-                            discard();
+            // client has closed it: what it holds is stale. Another client
+            // event leaves it to finish.
+            let mut at = 0;
+            let mut failed = false;
+            while at < bytes.len() {
+                tokio::select! {
+                    biased;
+                    () = changed(&mut writer_open) => {
+                        if stale(&writer_open) {
+                            while line_out.try_recv().is_ok() {}
+                            if let Some(discard) = &discard {
+                                discard();
+                            }
+                            break;
                         }
                     }
-                    continue;
+                    w = writer.write(&bytes[at..]) => match w {
+                        Ok(n) if n > 0 => at += n,
+                        _ => {
+                            failed = true;
+                            break;
+                        }
+                    },
                 }
-                w = async {
-                    writer.write_all(&bytes).await?;
-                    writer.flush().await
-                } => w,
-            };
-            if written.is_err() {
+            }
+            if failed || writer.flush().await.is_err() {
                 break;
             }
         }
@@ -236,6 +244,10 @@ where
                     let Some(packet) = t.next_readback_packet() else { break };
                     radio.to_host_acknowledged(&packet, now);
                 }
+                // Commands that waited for the read-back may have answered.
+                for reply in t.take_replies() {
+                    radio.to_host(&reply, now);
+                }
                 if let Some(rate) = bytes_per_ms {
                     credit += rate;
                 }
@@ -249,8 +261,9 @@ where
         let bytes = radio.take_for_line(budget, now);
         if let Some(rate) = bytes_per_ms {
             credit -= bytes.len() as f64;
-            if radio.backlog() == 0 {
-                // An idle line saves up no more than a tick's worth.
+            if radio.ready() == 0 {
+                // An idle line (frames still in the air leave it idle)
+                // saves up no more than a tick's worth.
                 credit = credit.min(rate);
             }
         }

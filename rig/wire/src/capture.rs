@@ -7,6 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Longest capture, s (115 days): a later `t` is damage, not time.
+pub const MAX_CAPTURE_SECONDS: f64 = 1e7;
+
 /// The capture format's version.
 pub const CAPTURE_VERSION: u32 = 1;
 
@@ -106,7 +109,14 @@ impl Capture {
             }
             let raw: RawRecord = serde_json::from_str(line)
                 .map_err(|e| format!("line {}: not a record: {e}", i + 1))?;
-            if !(raw.t.is_finite() && raw.t >= last_t) {
+            if !(raw.t.is_finite() && raw.t <= MAX_CAPTURE_SECONDS) {
+                return Err(format!(
+                    "line {}: t = {} is not a time within {MAX_CAPTURE_SECONDS} s of the start",
+                    i + 1,
+                    raw.t
+                ));
+            }
+            if raw.t < last_t {
                 return Err(format!(
                     "line {}: t = {} goes back in time (the line before was {last_t})",
                     i + 1,

@@ -423,6 +423,12 @@ impl FrameDecoder {
         self.buffer.len()
     }
 
+    /// Take the bytes still waiting for the rest of their frame (to read
+    /// them in another mode).
+    pub fn take_pending(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.buffer)
+    }
+
     /// Append received bytes.
     pub fn feed(&mut self, bytes: &[u8]) {
         self.buffer.extend_from_slice(bytes);

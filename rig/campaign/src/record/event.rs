@@ -258,6 +258,9 @@ pub struct ReadbackStats {
     pub conflicting: u32,
     /// Frames the decoder found damaged meanwhile.
     pub damaged_frames: u64,
+    /// Bytes it skipped outside any frame meanwhile.
+    #[serde(default)]
+    pub skipped_bytes: u64,
     /// Whether every sample needed two agreeing copies.
     pub confirmed_by_copies: bool,
     /// Bytes received during the read-back.
@@ -376,6 +379,9 @@ pub struct TrialAttemptFailed {
     pub robot_stopped: bool,
     /// Seconds waited before the next attempt (none after the last).
     pub retry_after_s: Option<f64>,
+    /// The attempt's telemetry, kept, when it read any back.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
 }
 
 /// A run stopped by an error.

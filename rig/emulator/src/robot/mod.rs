@@ -34,6 +34,9 @@ pub const ENCODER_COUNTS: f64 = 16384.0;
 /// for each.
 pub const SECTOR_BYTES: usize = 65536;
 
+/// Commands that may wait for a busy main loop (the radio's buffer).
+pub const WAITING_COMMANDS: usize = 64;
+
 /// Everything that makes one twin.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TwinConfig {
@@ -307,22 +310,28 @@ impl RobotTwin {
     /// The next read-back packet, if a read-back is running.
     pub fn next_readback_packet(&mut self) -> Option<Payload> {
         let (next, end) = self.readback?;
-        if next >= end {
+        let Some(sample) = self.flash.get(next).filter(|_| next < end) else {
             self.readback = None;
             return None;
+        };
+        let packet = Payload::new(commands::TELEMETRY_PACKET, sample.clone());
+        // Done with the last one: the main loop takes commands again.
+        self.readback = (next + 1 < end).then_some((next + 1, end));
+        if self.readback.is_none() {
+            self.handle_waiting();
         }
-        self.readback = Some((next + 1, end));
-        Some(Payload::new(
-            commands::TELEMETRY_PACKET,
-            self.flash[next].clone(),
-        ))
+        Some(packet)
     }
 
-    /// Handle one payload from the host. During an erase it waits until the
-    /// erase is done, as the firmware's busy main loop makes it.
+    /// Handle one payload from the host. During an erase or a read-back it
+    /// waits until that is done, as the firmware's busy main loop makes it
+    /// (at most [`WAITING_COMMANDS`] wait; more are lost, as in a full radio
+    /// buffer).
     pub fn handle(&mut self, payload: &Payload) {
-        if self.erase_done.is_some() {
-            self.waiting.push_back(payload.clone());
+        if self.erase_done.is_some() || self.readback.is_some() {
+            if self.waiting.len() < WAITING_COMMANDS {
+                self.waiting.push_back(payload.clone());
+            }
             return;
         }
         let Ok(command) = HostCommand::decode(payload) else {
@@ -357,13 +366,16 @@ impl RobotTwin {
             }
             HostCommand::StartTelemetry(n) => self.start_recording(n.0),
             HostCommand::EraseSectors(n) => {
-                let bytes = n.0 as usize * self.config.layout.size();
+                // The firmware erases no more than its flash holds.
+                let samples = n.0.min(self.config.flash_samples);
+                let bytes = samples as usize * self.config.layout.size();
                 let sectors = bytes.div_ceil(SECTOR_BYTES).max(1);
                 let ms = (sectors as f64 * self.config.erase_s_per_sector * 1e3).ceil() as u64;
                 self.erase_done = Some((self.clock_ms + ms, n.0));
             }
             HostCommand::FlashReadback(n) => {
-                self.readback = Some((0, (n.0 as usize).min(self.flash.len())));
+                let end = (n.0 as usize).min(self.flash.len());
+                self.readback = (end > 0).then_some((0, end));
             }
             HostCommand::WhoAmI(_) => {
                 let mut text = self.config.version.clone().into_bytes();
@@ -381,6 +393,17 @@ impl RobotTwin {
                 self.tail.set_gains(g.0);
                 echo(self);
             }
+        }
+    }
+
+    /// Commands that waited for an erase or a read-back, in order, while
+    /// nothing busies the main loop again.
+    fn handle_waiting(&mut self) {
+        while self.erase_done.is_none()
+            && self.readback.is_none()
+            && let Some(next) = self.waiting.pop_front()
+        {
+            self.handle(&next);
         }
     }
 
@@ -427,11 +450,7 @@ impl RobotTwin {
                 <commands::EraseSectors as commands::Command>::ID,
                 data,
             ));
-            while self.erase_done.is_none()
-                && let Some(next) = self.waiting.pop_front()
-            {
-                self.handle(&next);
-            }
+            self.handle_waiting();
         }
         if !self.trial_drawn && (self.legs.busy() || self.tail.busy()) {
             self.draw_trial();

@@ -348,3 +348,25 @@ fn a_move_queue_that_starts_with_a_flush_runs_once_when_it_arrives_twice() {
         "one 300 ms run after the last copy, not two"
     );
 }
+
+#[test]
+fn a_command_during_a_read_back_waits_for_it_and_the_flash_it_reads_stays() {
+    // Regression: a telemetry start during a read-back cleared the flash the
+    // read-back was still sending from, and the twin panicked.
+    let mut twin = RobotTwin::new(config());
+    twin.handle(&StartTelemetry(30).payload());
+    run_ms(&mut twin, 300);
+    twin.handle(&FlashReadback(30).payload());
+    let first = twin.next_readback_packet();
+    assert!(first.is_some());
+    twin.handle(&StartTelemetry(30).payload());
+    assert_eq!(twin.flash_len(), 30, "the start waits");
+    let rest: Vec<_> = std::iter::from_fn(|| twin.next_readback_packet()).collect();
+    assert_eq!(
+        rest.len(),
+        29,
+        "the read-back finishes from the flash it began on"
+    );
+    run_ms(&mut twin, 1);
+    assert_eq!(twin.flash_len(), 1, "then the start: a new recording");
+}
