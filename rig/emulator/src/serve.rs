@@ -84,6 +84,17 @@ async fn changed<T>(watch: &mut Option<watch::Receiver<T>>) {
     }
 }
 
+/// Drop the line's queued output and what the PTY holds: its client left.
+fn drop_stale(
+    line_out: &mut mpsc::Receiver<Vec<u8>>,
+    discard: &Option<Box<dyn Fn() + Send + Sync>>,
+) {
+    while line_out.try_recv().is_ok() {}
+    if let Some(discard) = discard {
+        discard();
+    }
+}
+
 /// Serve `twin` on `stream` until the host side closes it.
 pub async fn serve_robot<S>(
     stream: S,
@@ -148,10 +159,7 @@ where
                 biased;
                 () = changed(&mut writer_open) => {
                     if stale(&writer_open) {
-                        while line_out.try_recv().is_ok() {}
-                        if let Some(discard) = &discard {
-                            discard();
-                        }
+                        drop_stale(&mut line_out, &discard);
                     }
                     continue;
                 }
@@ -168,10 +176,7 @@ where
                     biased;
                     () = changed(&mut writer_open) => {
                         if stale(&writer_open) {
-                            while line_out.try_recv().is_ok() {}
-                            if let Some(discard) = &discard {
-                                discard();
-                            }
+                            drop_stale(&mut line_out, &discard);
                             break;
                         }
                     }
