@@ -26,7 +26,7 @@ fn station_with_faults(dir: &Path, faults: &str) -> PathBuf {
 }
 
 #[test]
-fn fit_recovers_the_twins_true_curve_within_three_percent() {
+fn fit_recovers_the_twins_true_curve_within_one_percent() {
     let out = scratch("dyno-fit");
     let (code, stdout, stderr) = rig(&[
         "run",
@@ -45,18 +45,21 @@ fn fit_recovers_the_twins_true_curve_within_three_percent() {
         .electrical
         .unwrap()
         .true_curve();
+    // Through the DSP6001's fixed-length OD (4 torque digits: 0.001 N.mm on
+    // this brake's range) the fit stays within 1 % of the twin's curve
+    // (issue 15; measured: plateau 0.22 %, knee 0.66 %, no-load 0.10 %).
     let off = |a: f64, b: f64| (a - b).abs() / b;
     let c = fitted.curve;
     assert!(
-        off(c.plateau_torque, truth.plateau_torque) < 0.03,
+        off(c.plateau_torque, truth.plateau_torque) < 0.01,
         "{c:?} vs {truth:?}"
     );
     assert!(
-        off(c.knee_speed, truth.knee_speed) < 0.03,
+        off(c.knee_speed, truth.knee_speed) < 0.01,
         "{c:?} vs {truth:?}"
     );
     assert!(
-        off(c.no_load_speed, truth.no_load_speed) < 0.03,
+        off(c.no_load_speed, truth.no_load_speed) < 0.01,
         "{c:?} vs {truth:?}"
     );
     // The Fig. 5 data is there for the report: 20 points with the fitted curve.

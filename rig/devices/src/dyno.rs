@@ -321,7 +321,7 @@ mod tests {
 
     #[tokio::test(start_paused = true)]
     async fn readings_convert_from_the_readout_unit() {
-        let (mut d, log) = scripted(|l| (l == "OD").then(|| "S1500T0.7500R\r\n".into()));
+        let (mut d, log) = scripted(|l| (l == "OD").then(|| "S 1500T.7500R\r\n".into()));
         d.set_torque_unit(TorqueUnit::NMm).await.unwrap();
         let r = d.read().await.unwrap();
         assert_eq!(r.speed_rpm, 1500.0);
@@ -333,7 +333,7 @@ mod tests {
 
     #[tokio::test(start_paused = true)]
     async fn an_alarm_releases_the_brake_then_fails() {
-        let (mut d, log) = scripted(|l| (l == "OD").then(|| "S0T0.000A\r\n".into()));
+        let (mut d, log) = scripted(|l| (l == "OD").then(|| "S    0T0.000A\r\n".into()));
         let e = d.read().await.unwrap_err();
         assert!(matches!(e, DynoError::Alarm { released: true, .. }), "{e}");
         tokio::time::sleep(Duration::from_millis(10)).await;
@@ -359,9 +359,9 @@ mod tests {
         let (mut d, _) = scripted(move |l| {
             (l == "OD").then(|| {
                 let reply = if first {
-                    "S15#0T0.75R\r\n"
+                    "S 15#0T 0.75R\r\n"
                 } else {
-                    "S1500T0.75R\r\n"
+                    "S 1500T 0.75R\r\n"
                 };
                 first = false;
                 reply.to_string()

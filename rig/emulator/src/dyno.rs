@@ -142,11 +142,17 @@ impl DynoTwin {
         self.mode = Mode::Free;
     }
 
-    /// Decimals that resolve 0.1 µN·m in the readout unit.
+    /// Torque decimals of the `OD` field: the instrument places the decimal
+    /// point for its torque range (the brake's most) in the readout unit,
+    /// four digits in all.
     fn decimals(&self) -> usize {
-        (-(1e-7 / self.unit.newton_metres()).log10())
-            .ceil()
-            .clamp(1.0, 6.0) as usize
+        let full_scale = self.config.brake_max_torque / self.unit.newton_metres();
+        let integer_digits = if full_scale >= 1.0 {
+            full_scale.log10().floor() as usize + 1
+        } else {
+            1
+        };
+        (rig_wire::magtrol::TORQUE_CHARS - 1).saturating_sub(integer_digits)
     }
 
     /// Handle one line from the host; returns the answer, if it has one.

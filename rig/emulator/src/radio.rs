@@ -20,6 +20,9 @@ use std::collections::VecDeque;
 /// Broadcast address: every robot takes it.
 pub const BROADCAST: u16 = 0xFFFF;
 
+/// The 64-bit broadcast address.
+pub const BROADCAST_64: u64 = 0xFFFF;
+
 /// The host radio's own 16-bit address unless told otherwise.
 pub const HOST_ADDRESS: u16 = 0x0001;
 
@@ -157,18 +160,33 @@ impl Radio {
                 self.at_command(command, now_ms);
                 continue;
             }
-            let Frame::TxRequest16 {
-                frame_id,
-                destination,
-                data,
-                ..
-            } = frame
-            else {
-                continue;
+            // A TX request to the robot's 16-bit address, or to its 64-bit
+            // serial number (0x00, as Digi's library sends once it knows it).
+            let (frame_id, addressed, data) = match frame {
+                Frame::TxRequest16 {
+                    frame_id,
+                    destination,
+                    data,
+                    ..
+                } => (
+                    frame_id,
+                    destination == self.address || destination == BROADCAST,
+                    data,
+                ),
+                Frame::Other { api_id, data }
+                    if api_id == rig_wire::xbee::api::TX_REQUEST_64 && data.len() >= 10 =>
+                {
+                    let long = u64::from_be_bytes(data[1..9].try_into().expect("8 bytes"));
+                    (
+                        data[0],
+                        long == self.robot.serial() || long == BROADCAST_64,
+                        data[10..].to_vec(),
+                    )
+                }
+                _ => continue,
             };
             self.stats.requests += 1;
-            let reaches =
-                !self.faults.silent && (destination == self.address || destination == BROADCAST);
+            let reaches = !self.faults.silent && addressed;
             let lost = reaches && self.faults.lose_frame(&mut self.rng);
             if lost {
                 self.stats.requests_lost += 1;

@@ -117,9 +117,16 @@ pub enum LineError {
         /// The text.
         text: String,
     },
-    /// A reading not of the form `S<rpm>T<torque><R|L|A>`.
-    #[error("reading {0:?} is not of the form S<rpm>T<torque><R|L|A>")]
-    BadReading(String),
+    /// A reading not in the fixed-length `SxxxxxTxxxxxR` format.
+    #[error(
+        "reading {line:?} is not the DSP6001's SxxxxxTxxxxxR (S, 5 characters of speed, T, 5 of torque with a decimal point, R, L or A): {why}"
+    )]
+    BadReading {
+        /// The line.
+        line: String,
+        /// What is wrong with it.
+        why: String,
+    },
     /// A line over [`MAX_LINE`] characters.
     #[error("line of more than {MAX_LINE} characters")]
     TooLong,
@@ -226,45 +233,123 @@ pub struct Reading {
 }
 
 impl Reading {
-    /// Parse an `OD` answer (without CR LF). Spaces inside the fields, as
-    /// fixed-width panels pad them, are accepted.
+    /// Parse an `OD` answer (without CR LF) in the DSP6001's fixed-length
+    /// format `SxxxxxTxxxxxR`: `S`, the speed in 5 characters (rpm, no
+    /// leading zeros: padded on the left with spaces; the DSP7000 prints 6),
+    /// `T`, the torque in 5 characters always holding a decimal point
+    /// (padded on the left, a minus sign first when negative), then `R`, `L`
+    /// or `A`. Anything else is refused, saying what would be valid.
     pub fn parse(line: &str) -> Result<Reading, LineError> {
-        let bad = || LineError::BadReading(line.to_string());
-        let t = line.trim();
-        let rest = t.strip_prefix('S').ok_or_else(bad)?;
-        let (speed, rest) = rest.split_once('T').ok_or_else(bad)?;
-        let last = rest.chars().last().ok_or_else(bad)?;
-        let direction = match last {
-            'R' => Direction::Clockwise,
-            'L' => Direction::CounterClockwise,
-            'A' => Direction::Alarm,
-            _ => return Err(bad()),
+        let bad = |why: &str| LineError::BadReading {
+            line: line.to_string(),
+            why: why.to_string(),
         };
-        let torque = &rest[..rest.len() - 1];
-        if !torque.contains('.') {
-            return Err(bad());
+        if !line.is_ascii() {
+            return Err(bad("it is not ASCII"));
+        }
+        let speed_width = match line.len() {
+            13 => SPEED_CHARS,
+            14 => SPEED_CHARS + 1,
+            n => {
+                return Err(bad(&format!(
+                    "it has {n} characters; the format has 13 (14 with a 6-digit speed)"
+                )));
+            }
+        };
+        let b = line.as_bytes();
+        if b[0] != b'S' {
+            return Err(bad("it does not start with S"));
+        }
+        let t_at = 1 + speed_width;
+        if b[t_at] != b'T' {
+            return Err(bad(&format!("character {} is not T", t_at + 1)));
+        }
+        let speed = &line[1..t_at];
+        let torque = &line[t_at + 1..t_at + 1 + TORQUE_CHARS];
+        let direction = match b[line.len() - 1] {
+            b'R' => Direction::Clockwise,
+            b'L' => Direction::CounterClockwise,
+            b'A' => Direction::Alarm,
+            _ => return Err(bad("it does not end with R, L or A")),
+        };
+        let digits = speed.trim_start_matches(' ');
+        if digits.is_empty() || !digits.bytes().all(|c| c.is_ascii_digit()) {
+            return Err(bad(
+                "the speed is not digits padded on the left with spaces",
+            ));
+        }
+        let value = torque.trim_start_matches(' ');
+        let unsigned = value.strip_prefix('-').unwrap_or(value);
+        let points = unsigned.bytes().filter(|&c| c == b'.').count();
+        if points != 1
+            || unsigned.len() < 2
+            || !unsigned.bytes().all(|c| c.is_ascii_digit() || c == b'.')
+        {
+            return Err(bad(
+                "the torque is not 5 characters of digits with one decimal point",
+            ));
         }
         Ok(Reading {
-            speed_rpm: parse_number("speed", speed)?,
-            torque: parse_number("torque", torque)?,
+            speed_rpm: parse_number("speed", digits)?,
+            torque: parse_number("torque", value)?,
             direction,
         })
     }
 
-    /// The answer's line, CR LF included, with `decimals` torque decimals.
+    /// The answer's line in the fixed-length format, CR LF included: the
+    /// speed's magnitude in 5 characters (at most 99999), the torque with
+    /// `decimals` decimals in 5 characters (one decimal fewer when negative,
+    /// so the sign fits; a reading past what the field holds shows its
+    /// largest value).
     pub fn encode(&self, decimals: usize) -> String {
         let dir = match self.direction {
             Direction::Clockwise => 'R',
             Direction::CounterClockwise => 'L',
             Direction::Alarm => 'A',
         };
-        let decimals = decimals.max(1);
+        let speed = self.speed_rpm.abs().round().min(99_999.0);
         format!(
-            "S{:.0}T{:.*}{dir}\r\n",
-            self.speed_rpm.round(),
-            decimals,
-            self.torque
+            "S{speed:>SPEED_CHARS$.0}T{}{dir}\r\n",
+            torque_field(self.torque, decimals)
         )
+    }
+}
+
+/// Characters of the speed field (DSP6001).
+pub const SPEED_CHARS: usize = 5;
+/// Characters of the torque field, the decimal point included.
+pub const TORQUE_CHARS: usize = 5;
+
+/// `v` in [`TORQUE_CHARS`] characters with a decimal point: `decimals`
+/// decimals where it fits, fewer where it does not, the field's largest
+/// value past that.
+fn torque_field(v: f64, decimals: usize) -> String {
+    let decimals = decimals.min(TORQUE_CHARS - 2);
+    // A negative reading that the sign's lost decimal would show as zero is
+    // zero, at full resolution.
+    let shown = 10f64.powi(decimals as i32 - 1);
+    let v = if v < 0.0 && (v * shown).round() == 0.0 {
+        0.0
+    } else {
+        v
+    };
+    for d in (0..=decimals).rev() {
+        let mut s = format!("{v:.d$}");
+        if d == 0 {
+            s.push('.');
+        }
+        if s == "-0." || s.starts_with("-0") && s.trim_start_matches(['-', '0', '.']).is_empty() {
+            // A reading that rounds to zero is zero, not minus zero.
+            s = s.trim_start_matches('-').to_string();
+        }
+        if s.len() <= TORQUE_CHARS {
+            return format!("{s:>TORQUE_CHARS$}");
+        }
+    }
+    if v < 0.0 {
+        "-999.".into()
+    } else {
+        "9999.".into()
     }
 }
 
@@ -289,7 +374,10 @@ impl LineSplitter {
                     let text: String = self.current.iter().map(|&c| c as char).collect();
                     let text = text.trim_end_matches('\r').to_string();
                     if self.current.iter().any(|c| !c.is_ascii()) {
-                        out.push(Err(LineError::BadReading(text)));
+                        out.push(Err(LineError::BadReading {
+                            line: text,
+                            why: "it is not ASCII".into(),
+                        }));
                     } else {
                         out.push(Ok(text));
                     }
@@ -347,9 +435,12 @@ mod tests {
         }
     }
 
+    /// The manual's format, `SxxxxxTxxxxxR` (DSP6001, computer-controlled
+    /// operation, command set) and the DSP7000's six speed digits, filled in
+    /// as the instrument fills them: no leading zeros, a decimal point always.
     #[test]
-    fn readings_parse_with_or_without_padding() {
-        let r = Reading::parse("S3450T0.7663R").unwrap();
+    fn readings_in_the_manuals_fixed_format_parse() {
+        let r = Reading::parse("S 3450T.7663R").unwrap();
         assert_eq!(
             r,
             Reading {
@@ -358,14 +449,68 @@ mod tests {
                 direction: Direction::Clockwise
             }
         );
-        let r = Reading::parse("S  1200T  0.120L").unwrap();
+        let r = Reading::parse("S 1200T0.120L").unwrap();
+        assert_eq!((r.speed_rpm, r.torque), (1200.0, 0.12));
         assert_eq!(r.direction, Direction::CounterClockwise);
+        let r = Reading::parse("S    0T 0.00A").unwrap();
+        assert_eq!((r.speed_rpm, r.direction), (0.0, Direction::Alarm));
+        assert_eq!(Reading::parse("S99999T9999.R").unwrap().torque, 9999.0);
+        assert_eq!(Reading::parse("S20994T-0.01R").unwrap().torque, -0.01);
+        // DSP7000: six characters of speed.
         assert_eq!(
-            Reading::parse("S0T0.000A").unwrap().direction,
-            Direction::Alarm
+            Reading::parse("S123456T12.34R").unwrap().speed_rpm,
+            123_456.0
         );
-        let line = r.encode(3);
-        assert_eq!(line, "S1200T0.120L\r\n");
+        // The direction sits at a fixed place: the 13th character.
+        for (speed, torque) in [(20_994.0, -0.0001), (6729.0, 0.0895), (2.0, 0.49986)] {
+            let line = Reading {
+                speed_rpm: speed,
+                torque,
+                direction: Direction::Clockwise,
+            }
+            .encode(3);
+            assert_eq!(line.len(), 15, "{line:?}");
+            assert_eq!(&line[12..13], "R", "{line:?}");
+            assert_eq!(&line[6..7], "T", "{line:?}");
+        }
+        let r = Reading {
+            speed_rpm: 2.0,
+            torque: 0.49986,
+            direction: Direction::Clockwise,
+        };
+        assert_eq!(r.encode(3), "S    2T0.500R\r\n");
+        let r = Reading {
+            speed_rpm: 20_994.4,
+            torque: -0.0001,
+            direction: Direction::CounterClockwise,
+        };
+        assert_eq!(r.encode(3), "S20994T0.000L\r\n", "minus zero is zero");
+        let r = Reading {
+            speed_rpm: 20_994.0,
+            torque: -0.004,
+            direction: Direction::Clockwise,
+        };
+        assert_eq!(
+            r.encode(3),
+            "S20994T0.000R\r\n",
+            "a sign's lost decimal is no reason to lose one"
+        );
+        let r = Reading {
+            speed_rpm: 150.0,
+            torque: -0.25,
+            direction: Direction::Clockwise,
+        };
+        assert_eq!(r.encode(3), "S  150T-0.25R\r\n", "a sign costs a decimal");
+        let big = Reading {
+            speed_rpm: 1e6,
+            torque: 123_456.0,
+            direction: Direction::Clockwise,
+        };
+        assert_eq!(
+            big.encode(1),
+            "S99999T9999.R\r\n",
+            "past the field: its largest value"
+        );
     }
 
     #[test]
@@ -374,14 +519,20 @@ mod tests {
             "",
             "S",
             "S12T0.5",
-            "S12T5R",
-            "X12T0.5R",
-            "S1x2T0.5R",
-            "S12T0.5Z",
-            "ST.R",
-            "S12T0.5.5R",
+            "S3450T0.7663R",
+            "S   12T   5.R0",
+            "S   12T    5R",
+            "X   12T  0.5R",
+            "S 1x2T  0.5R",
+            "S   12T  0.5Z",
+            "S     T    .R",
+            "S   12T0.5.5R",
+            "S0  12T  0.5R",
+            "S   12T 0-.5R",
+            "S   12T  0.5R ",
         ] {
-            assert!(Reading::parse(bad).is_err(), "{bad:?} parsed");
+            let e = Reading::parse(bad).expect_err(bad).to_string();
+            assert!(e.contains("SxxxxxTxxxxxR"), "{e}");
         }
         assert!(DynoCommand::parse("Qabc").is_err());
         assert!(DynoCommand::parse("UR9").is_err());
