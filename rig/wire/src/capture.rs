@@ -111,7 +111,7 @@ impl Capture {
                 .map_err(|e| format!("line {}: not a record: {e}", i + 1))?;
             if !(raw.t.is_finite() && raw.t <= MAX_CAPTURE_SECONDS) {
                 return Err(format!(
-                    "line {}: t = {} is not a time within {MAX_CAPTURE_SECONDS} s of the start",
+                    "line {}: t = {:e} is not a time within {MAX_CAPTURE_SECONDS} s of the start",
                     i + 1,
                     raw.t
                 ));
