@@ -33,8 +33,7 @@ impl Context<'_, '_> {
             match self.bench.identify(attempt).await? {
                 Ok(found) => break found,
                 Err(RobotError::NotConfirmed { .. }) if attempt < policy.attempts => {
-                    tokio::time::sleep(policy.backoff * 2u32.saturating_pow(attempt - 1).min(64))
-                        .await;
+                    tokio::time::sleep(policy.wait_after(attempt)).await;
                     attempt += 1;
                 }
                 Err(e) => {
@@ -116,7 +115,7 @@ impl Context<'_, '_> {
             return Err(trial_failed(at.protocol, at.what, error, self.dir()));
         }
         let last = at.attempt >= policy.attempts;
-        let wait = policy.backoff * 2u32.saturating_pow(at.attempt - 1).min(64);
+        let wait = policy.wait_after(at.attempt);
         self.record(Event::TrialAttemptFailed(TrialAttemptFailed {
             protocol: at.protocol.into(),
             trial: at.trial,

@@ -103,6 +103,14 @@ pub struct RetryPolicy {
     pub backoff: Duration,
 }
 
+impl RetryPolicy {
+    /// The wait after failed attempt `attempt` (from 1): the backoff,
+    /// doubled for each failure before it (at most 64 times the backoff).
+    pub fn wait_after(&self, attempt: u32) -> Duration {
+        self.backoff * 2u32.saturating_pow(attempt.saturating_sub(1)).min(64)
+    }
+}
+
 impl Default for RetryPolicy {
     /// Three attempts, 1 s apart, then 2 s.
     fn default() -> Self {

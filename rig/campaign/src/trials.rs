@@ -9,9 +9,7 @@ use crate::protocols::slope::{Bisection, Outcome, SlopeFriction};
 use crate::protocols::{Gains, RobotTrial};
 use crate::runner::RunError;
 use crate::station::{RobotLocation, RobotRole, SerialPort, Station};
-use rig_devices::capture::{
-    CAPTURE_VERSION, Capture, CaptureHeader, CaptureWriter, ReplayStream, Tap,
-};
+use rig_devices::capture::{Capture, CaptureHeader, CaptureWriter, ReplayStream, Tap};
 use rig_devices::transport::{BoxedStream, open_serial};
 use rig_devices::{ImageprocRobot, ReadbackProgress, Robot, RobotError, RobotLink};
 use rig_emulator::serve::SharedTwin;
@@ -140,15 +138,13 @@ impl<'a> Bench<'a> {
         let Some(path) = &self.capture else {
             return Ok(stream);
         };
-        let header = CaptureHeader {
-            rig_capture: CAPTURE_VERSION,
-            device: "robot".into(),
-            port: port.port.clone(),
-            baud: port.baud,
-            api_mode: role.api_mode.number(),
-            address: role.address,
-            started_utc: crate::store::utc_iso(std::time::SystemTime::now()),
-        };
+        let header = CaptureHeader::robot(
+            &port.port,
+            port.baud,
+            role.api_mode.number(),
+            role.address,
+            crate::store::utc_iso(std::time::SystemTime::now()),
+        );
         let writer = CaptureWriter::create(path, &header).map_err(|e| {
             RunError::Station(format!(
                 "capture {}: {} (give a file that does not exist yet)",

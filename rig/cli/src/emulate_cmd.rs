@@ -322,15 +322,13 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
     let capture = match &args.capture {
         None => None,
         Some(path) => {
-            let header = rig_devices::capture::CaptureHeader {
-                rig_capture: rig_devices::capture::CAPTURE_VERSION,
-                device: "robot".into(),
-                port: "emulator".into(),
-                baud: args.baud,
-                api_mode: args.api_mode,
-                address: args.addr,
-                started_utc: rig_campaign::store::utc_iso(std::time::SystemTime::now()),
-            };
+            let header = rig_devices::capture::CaptureHeader::robot(
+                "emulator",
+                args.baud,
+                args.api_mode,
+                args.addr,
+                rig_campaign::store::utc_iso(std::time::SystemTime::now()),
+            );
             Some(
                 rig_devices::capture::CaptureWriter::create(path, &header)
                     .with_context(|| format!("creating the capture {}", path.display()))?,

@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use rig_analysis::trials::PaperTrials;
 use rig_campaign::record::{Event, Journal};
-use rig_campaign::runner::{Observer, RunOptions};
+use rig_campaign::runner::{Quiet, RunOptions};
 use rig_campaign::station::RobotLocation;
 use rig_campaign::{load_run, run_campaign};
 use rig_devices::capture::read_capture;
@@ -31,13 +31,6 @@ pub struct ReplayArgs {
     /// Folder for the replay's own run directory.
     #[arg(long, default_value = "runs/replays")]
     out: PathBuf,
-}
-
-struct Quiet;
-impl Observer for Quiet {
-    fn protocol_started(&mut self, _: &str, _: &str, _: usize) {}
-    fn step(&mut self, _: &str, _: usize, _: usize, _: &str) {}
-    fn protocol_finished(&mut self, _: &str, _: bool) {}
 }
 
 /// An event as JSON without what a replay cannot reproduce: wall-clock

@@ -33,6 +33,22 @@ pub struct CaptureHeader {
     pub started_utc: String,
 }
 
+impl CaptureHeader {
+    /// The header of a capture of a robot link on `port`, begun at
+    /// `started_utc`.
+    pub fn robot(port: &str, baud: u32, api_mode: u8, address: u16, started_utc: String) -> Self {
+        CaptureHeader {
+            rig_capture: CAPTURE_VERSION,
+            device: "robot".into(),
+            port: port.into(),
+            baud,
+            api_mode,
+            address,
+            started_utc,
+        }
+    }
+}
+
 /// Which way bytes went.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Direction {

@@ -435,6 +435,14 @@ mod tests {
         }
     }
 
+    fn reading(speed_rpm: f64, torque: f64, direction: Direction) -> Reading {
+        Reading {
+            speed_rpm,
+            torque,
+            direction,
+        }
+    }
+
     /// The manual's format, `SxxxxxTxxxxxR` (DSP6001, computer-controlled
     /// operation, command set) and the DSP7000's six speed digits, filled in
     /// as the instrument fills them: no leading zeros, a decimal point always.
@@ -473,39 +481,19 @@ mod tests {
             assert_eq!(&line[12..13], "R", "{line:?}");
             assert_eq!(&line[6..7], "T", "{line:?}");
         }
-        let r = Reading {
-            speed_rpm: 2.0,
-            torque: 0.49986,
-            direction: Direction::Clockwise,
-        };
+        let r = reading(2.0, 0.49986, Direction::Clockwise);
         assert_eq!(r.encode(3), "S    2T0.500R\r\n");
-        let r = Reading {
-            speed_rpm: 20_994.4,
-            torque: -0.0001,
-            direction: Direction::CounterClockwise,
-        };
+        let r = reading(20_994.4, -0.0001, Direction::CounterClockwise);
         assert_eq!(r.encode(3), "S20994T0.000L\r\n", "minus zero is zero");
-        let r = Reading {
-            speed_rpm: 20_994.0,
-            torque: -0.004,
-            direction: Direction::Clockwise,
-        };
+        let r = reading(20_994.0, -0.004, Direction::Clockwise);
         assert_eq!(
             r.encode(3),
             "S20994T0.000R\r\n",
             "a sign's lost decimal is no reason to lose one"
         );
-        let r = Reading {
-            speed_rpm: 150.0,
-            torque: -0.25,
-            direction: Direction::Clockwise,
-        };
+        let r = reading(150.0, -0.25, Direction::Clockwise);
         assert_eq!(r.encode(3), "S  150T-0.25R\r\n", "a sign costs a decimal");
-        let big = Reading {
-            speed_rpm: 1e6,
-            torque: 123_456.0,
-            direction: Direction::Clockwise,
-        };
+        let big = reading(1e6, 123_456.0, Direction::Clockwise);
         assert_eq!(
             big.encode(1),
             "S99999T9999.R\r\n",
