@@ -2,28 +2,49 @@
 as a lab's script would: open the radio, read its device information, send
 WHO_AM_I and SET_PID_GAINS to the robot's 16-bit address and take the
 replies, start telemetry and read back every sample. Exits non-zero on any
-failure. Usage: digi_robot.py PTY API_MODE
+failure. Usage: digi_robot.py PTY API_MODE [HOST_NODE_ID ROBOT_NODE_ID]
+(the node identifiers the twin was given; by default rig's defaults)
 
-NOT YET PASSING (issue 15): opening the radio and reading its device
-information works in API modes 1 and 2, and WHO_AM_I is answered; then
-digi-xbee 1.5.0, on every RX16 packet from a node whose 64-bit address the
-packet does not carry, asks that node for SH and SL synchronously from its
-one reader thread (reader.py, PacketListener.run -> __try_add_remote_device
--> XBeeNetwork._add_remote), so it cannot read the answer and stalls for its
-sync timeout; a TX status meanwhile is missed. Not run by .ci/run yet."""
+One thing the script must do that a lab's script must do too, on real radios:
+digi-xbee 1.5.0, on every RX16 packet (a sender using its 16-bit address,
+as the robot does), asks the sender's radio for its serial number (remote AT
+SH, SL) synchronously from its one reader thread, which is the thread that
+would read the answer (reader.py PacketListener.run -> XBeeNetwork._add_remote;
+upstream digidotcom/xbee-python #296). Each packet then stalls the reader for
+twice the 4 s sync timeout. The script learns the robot's radio once from the
+main thread (remote AT, answered as 0x97) and lets the network find a known
+16-bit address in its cache instead of asking again."""
 
 import struct
 import sys
 import time
 
-from digi.xbee.devices import Raw802Device
-from digi.xbee.models.address import XBee16BitAddress
+from digi.xbee.devices import Raw802Device, RemoteRaw802Device, XBeeNetwork
+from digi.xbee.models.address import XBee16BitAddress, XBee64BitAddress
 from digi.xbee.exception import TimeoutException
 from digi.xbee.models.mode import OperatingMode
 
 port, api_mode = sys.argv[1], int(sys.argv[2])
+host_node_id, robot_node_id = (sys.argv[3:5] + ["RIG HOST", "TAYLROACH"][len(sys.argv[3:5]):])
 ROBOT = XBee16BitAddress.from_hex_string("2052")
 SAMPLES = 150
+
+_add_remote = XBeeNetwork._add_remote
+
+
+def _add_remote_known_by_16(network, remote, reason):
+    """The library's own _add_remote, after filling in the 64-bit address of
+    a sender already in the cache under its 16-bit address (see above)."""
+    if remote is not None and remote.is_remote():
+        x16 = remote.get_16bit_addr()
+        if x16 is not None and not XBee64BitAddress.is_known_node_addr(remote.get_64bit_addr()):
+            known = network.get_device_by_16(x16)
+            if known is not None and XBee64BitAddress.is_known_node_addr(known.get_64bit_addr()):
+                remote._64bit_addr = known.get_64bit_addr()
+    return _add_remote(network, remote, reason)
+
+
+XBeeNetwork._add_remote = _add_remote_known_by_16
 
 dev = Raw802Device(port, 57600)
 dev.open()
@@ -36,7 +57,20 @@ try:
     print(f"64-bit address: {dev.get_64bit_addr()}")
     print(f"16-bit address: {dev.get_16bit_addr()}")
     print(f"node id: {dev.get_node_id()!r}")
+    assert dev.get_node_id() == host_node_id, f"expected node id {host_node_id!r}"
     print(f"protocol: {dev.get_protocol()}")
+
+    # The robot's radio, read over the air by remote AT from this thread.
+    robot = RemoteRaw802Device(dev, x16bit_addr=ROBOT)
+    # init=False: with init the library first forgets the 16-bit address it
+    # was given, then has no address to send to.
+    robot.read_device_info(init=False)
+    print(f"robot's radio by remote AT: 64-bit {robot.get_64bit_addr()}, "
+          f"16-bit {robot.get_16bit_addr()}, node id {robot.get_node_id()!r}, "
+          f"hardware {robot.get_hardware_version()}, "
+          f"firmware {robot.get_firmware_version().hex().upper()}")
+    assert robot.get_node_id() == robot_node_id, f"expected robot node id {robot_node_id!r}"
+    dev.get_network().add_remote(robot)
 
     # The lab's robots use 16-bit addresses: Raw802Device's own call for
     # them sends TX requests 0x01 (and waits for the radio's TX status).
@@ -66,11 +100,6 @@ try:
     who = reply(0x8E)[2:].decode("ascii", "replace")
     print(f"WHO_AM_I: {who!r}")
     assert "TAYLRoACH" in who, who
-    # A packet from a node it does not know makes digi-xbee ask that node's
-    # radio for its serial number (remote AT SH, SL) in the background,
-    # holding its one synchronous sender meanwhile; a TX status that comes
-    # in then is missed. Let it finish, as a lab script that waits would.
-    time.sleep(1.0)
     node = dev.get_network().get_device_by_16(ROBOT)
     print(f"robot's radio, as the library learnt it: {node}")
 

@@ -29,12 +29,40 @@ def od():
     return body, speed, torque, direction
 
 
+def settled(set_point, limit_s=5.0):
+    """OD polled until the speed is within 1 % of a set point, as lab code
+    waits for a speed step; the last reading either way."""
+    deadline = time.monotonic() + limit_s
+    while True:
+        reading = od()
+        if abs(reading[1] - set_point) <= 0.01 * set_point or time.monotonic() > deadline:
+            return reading
+        time.sleep(0.1)
+
+
 ask("UR6")  # N.mm
-for command in ["N", "N3000", "N12000", "Q0.3"]:
-    ask(command)
-    time.sleep(1.5)
-    body, speed, torque, direction = od()
-    print(f"{command:>7}: {body!r}  speed {speed} rpm, torque {torque} N.mm, {direction}")
+time.sleep(0.2)
+body, free_speed, torque, direction = od()
+print(f"      -: {body!r}  speed {free_speed} rpm, torque {torque} N.mm, {direction}")
+assert free_speed > 1000 and direction == "R", "the motor runs free at start"
+for set_point in [3000, 12000]:
+    ask(f"N{set_point}")
+    body, speed, torque, direction = settled(set_point)
+    print(f"{'N' + str(set_point):>7}: {body!r}  speed {speed} rpm, torque {torque} N.mm, {direction}")
+    assert abs(speed - set_point) <= 0.01 * set_point, f"speed {speed} never reached N{set_point}"
     assert direction != "A", "alarm"
+# Held at 3000 rpm the brake loads the motor more than at 12000 (the
+# motor's falling torque-speed curve): read by position, that must show.
+ask("N3000")
+slow = settled(3000)
+ask("N12000")
+fast = settled(12000)
+print(f"torque at 3000 rpm {slow[2]} N.mm > at 12000 rpm {fast[2]} N.mm")
+assert slow[2] > fast[2], "torque does not fall with speed"
+ask("Q0.3")
+time.sleep(1.5)
+body, speed, torque, direction = od()
+print(f"   Q0.3: {body!r}  speed {speed} rpm, torque {torque} N.mm, {direction}")
+assert abs(torque - 0.3) < 0.02, f"torque {torque} N.mm is not the 0.3 set"
 ask("R")
 print("pyserial OD interop: ok")

@@ -1,6 +1,6 @@
-//! `rig emulate robot --pty` as a child process for tests: started from the
-//! repository's root with extra options, its PTY path read from the first
-//! line of its output, killed when dropped.
+//! `rig emulate robot --pty` (or `dyno`) as a child process for tests:
+//! started from the repository's root with extra options, its PTY path read
+//! from the first line of its output, killed when dropped.
 
 use super::ROOT;
 use std::io::{BufRead, BufReader};
@@ -22,8 +22,13 @@ impl Drop for Emulator {
 
 /// `rig emulate robot --pty --seed 5 EXTRA…`.
 pub fn emulator(extra: &[&str]) -> Emulator {
+    emulate("robot", extra)
+}
+
+/// `rig emulate DEVICE --pty --seed 5 EXTRA…`.
+pub fn emulate(device: &str, extra: &[&str]) -> Emulator {
     let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .args(["emulate", "robot", "--pty", "--seed", "5"])
+        .args(["emulate", device, "--pty", "--seed", "5"])
         .args(extra)
         .current_dir(ROOT)
         .stdout(Stdio::piped())

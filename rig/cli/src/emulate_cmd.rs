@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use rig_campaign::fixtures::{load_layout, load_robot};
 use rig_emulator::{
     ClientEvents, Clients, DynoFaults, DynoTwin, DynoTwinConfig, Environment, FaultConfig,
-    RobotTwin, ServeOptions, TwinConfig, serve_dyno, serve_robot_to_clients,
+    RadioIdentity, RobotTwin, ServeOptions, TwinConfig, serve_dyno, serve_robot_to_clients,
 };
 use rig_wire::ApiMode;
 use std::io::Write;
@@ -66,6 +66,21 @@ pub struct RobotArgs {
     /// The robot's 16-bit radio address (decimal or 0x hex).
     #[arg(long, default_value = "0x2052", value_parser = parse_address)]
     addr: u16,
+    /// The host radio's own 16-bit address (what its `MY` reads).
+    #[arg(long, default_value = "0x0001", value_parser = parse_address)]
+    host_addr: u16,
+    /// The robot radio's node identifier (`NI`, at most 20 characters).
+    #[arg(long, default_value = "TAYLROACH")]
+    node_id: String,
+    /// The host radio's node identifier (`NI`).
+    #[arg(long, default_value = "RIG HOST")]
+    host_node_id: String,
+    /// The radios' channel (`CH`, 0x0B to 0x1A).
+    #[arg(long, default_value = "0x0C", value_parser = parse_channel)]
+    channel: u8,
+    /// The radios' PAN id (`ID`).
+    #[arg(long, default_value = "0x3332", value_parser = parse_address)]
+    pan_id: u16,
     /// XBee API mode: 1 (plain) or 2 (escaped).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
     api_mode: u8,
@@ -204,6 +219,14 @@ fn parse_address(s: &str) -> Result<u16, String> {
     parsed.map_err(|_| format!("{s} is not a 16-bit address: give 0 to 65535, or 0x0000 to 0xFFFF"))
 }
 
+fn parse_channel(s: &str) -> Result<u8, String> {
+    let parsed = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(hex) => u8::from_str_radix(hex, 16),
+        None => s.parse(),
+    };
+    parsed.map_err(|_| format!("{s} is not a channel: give 0x0B to 0x1A (11 to 26)"))
+}
+
 /// Run an emulator.
 pub fn run(cmd: EmulateCommand) -> Result<ExitCode> {
     match cmd {
@@ -303,8 +326,19 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         airborne: args.airborne,
         ..Environment::default()
     });
+    let identity = RadioIdentity {
+        host_address: args.host_addr,
+        host_node_id: args.host_node_id.clone(),
+        robot_node_id: args.node_id.clone(),
+        channel: args.channel,
+        pan_id: args.pan_id,
+    };
+    if let Err(e) = identity.validate(args.addr) {
+        bail!("the radios' identity (--host-addr, --node-id, --host-node-id, --channel): {e}");
+    }
     let options = ServeOptions {
         api_mode: ApiMode::from_number(args.api_mode).expect("clap checked 1..=2"),
+        identity,
         pace_baud: args.pace.then_some(args.baud),
         faults,
         fault_seed: None,

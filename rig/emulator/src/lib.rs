@@ -21,6 +21,6 @@ pub mod serve;
 
 pub use dyno::{DynoFaults, DynoTwin, DynoTwinConfig, serve_dyno};
 pub use faults::FaultConfig;
-pub use radio::Radio;
+pub use radio::{Radio, RadioIdentity};
 pub use robot::{Environment, GroundModel, RobotTwin, TwinConfig};
 pub use serve::{ClientEvents, Clients, ServeOptions, serve_robot, serve_robot_to_clients};

@@ -26,6 +26,71 @@ pub const BROADCAST_64: u64 = 0xFFFF;
 /// The host radio's own 16-bit address unless told otherwise.
 pub const HOST_ADDRESS: u16 = 0x0001;
 
+/// Who the two radios say they are, as a client reads them with AT commands
+/// (`MY`, `NI`, `CH`, `ID`; docs/xbee-registers.md): `rig emulate robot`'s
+/// options, with these defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RadioIdentity {
+    /// The host radio's own 16-bit address (`MY`).
+    pub host_address: u16,
+    /// The host radio's node identifier (`NI`).
+    pub host_node_id: String,
+    /// The robot radio's node identifier (`NI`).
+    pub robot_node_id: String,
+    /// The channel both radios use (`CH`, 0x0B-0x1A).
+    pub channel: u8,
+    /// The PAN both radios are in (`ID`).
+    pub pan_id: u16,
+}
+
+impl Default for RadioIdentity {
+    fn default() -> Self {
+        RadioIdentity {
+            host_address: HOST_ADDRESS,
+            host_node_id: "RIG HOST".into(),
+            robot_node_id: "TAYLROACH".into(),
+            channel: 0x0C,
+            pan_id: 0x3332,
+        }
+    }
+}
+
+impl RadioIdentity {
+    /// Whether a module would take these values beside a robot at
+    /// `robot_address`: a message naming the first that it would not.
+    pub fn validate(&self, robot_address: u16) -> Result<(), String> {
+        for (name, id) in [
+            ("host node id", &self.host_node_id),
+            ("robot node id", &self.robot_node_id),
+        ] {
+            if !crate::registers::valid_node_id(id.as_bytes()) {
+                return Err(format!(
+                    "{name} {id:?}: give at most 20 printable ASCII characters, not starting with a space"
+                ));
+            }
+        }
+        if !(0x0B..=0x1A).contains(&self.channel) {
+            return Err(format!(
+                "channel 0x{:02X}: an 802.15.4 XBee takes 0x0B to 0x1A",
+                self.channel
+            ));
+        }
+        if self.host_address == robot_address {
+            return Err(format!(
+                "host address 0x{:04X} is the robot's too: give the two radios different addresses",
+                self.host_address
+            ));
+        }
+        if self.host_address >= 0xFFFE {
+            return Err(format!(
+                "host address 0x{:04X}: 0xFFFE and 0xFFFF are not addresses (64-bit addressing, broadcast)",
+                self.host_address
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A frame whose bytes stop coming for this long is given up, ms.
 pub const FRAME_GAP_MS: u64 = 50;
 
@@ -89,6 +154,28 @@ impl Radio {
             last_from_host_ms: 0,
             stats: RadioStats::default(),
         }
+    }
+
+    /// The radios are who `identity` says (what `MY`, `NI`, `CH` and `ID`
+    /// read); the host's serial number follows its address, as
+    /// [`Registers::new`] makes it.
+    pub fn with_identity(mut self, identity: &RadioIdentity) -> Self {
+        let baud = self.host.get(*b"BD").map(<[u8]>::to_vec);
+        self.host = Registers::new(
+            identity.host_address,
+            self.mode,
+            57600,
+            &identity.host_node_id,
+        );
+        if let Some(baud) = baud {
+            self.host.handle(*b"BD", &baud, false);
+        }
+        self.robot = Registers::new(self.address, self.mode, 57600, &identity.robot_node_id);
+        for registers in [&mut self.host, &mut self.robot] {
+            registers.handle(*b"CH", &[identity.channel], false);
+            registers.handle(*b"ID", &identity.pan_id.to_be_bytes(), false);
+        }
+        self
     }
 
     /// The host radio's line runs at `baud` (what `BD` reads).
@@ -529,6 +616,56 @@ mod tests {
         assert_eq!((got[0].frame_id, got[0].status), (2, status::NO_RESPONSE));
         assert_eq!(got[1].value, vec![0x20, 0x52]);
         assert_eq!(got[1].remote.unwrap().1, 0x2052);
+    }
+
+    #[test]
+    fn the_radios_are_who_the_identity_says_locally_and_over_the_air() {
+        let identity = RadioIdentity {
+            host_address: 0x0042,
+            host_node_id: "BENCH 3".into(),
+            robot_node_id: "ROACH-7".into(),
+            channel: 0x15,
+            pan_id: 0xBEEF,
+        };
+        assert_eq!(identity.validate(0x2052), Ok(()));
+        let mut r = radio(FaultConfig::default()).with_identity(&identity);
+        for (i, c) in [b"MY", b"NI", b"CH", b"ID", b"SL"].into_iter().enumerate() {
+            r.from_host(&at(i as u8 + 1, c, &[], None), 0);
+        }
+        r.from_host(&at(9, b"NI", &[], Some((0xFFFF, 0x2052))), 0);
+        r.from_host(&at(10, b"CH", &[], Some((0xFFFF, 0x2052))), 0);
+        let got: Vec<(u8, Vec<u8>)> = answers(&mut r, 0)
+            .into_iter()
+            .map(|a| (a.frame_id, a.value))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (1, vec![0x00, 0x42]),
+                (2, b"BENCH 3".to_vec()),
+                (3, vec![0x15]),
+                (4, vec![0xBE, 0xEF]),
+                (5, vec![0x40, 0x00, 0x00, 0x42]),
+                (9, b"ROACH-7".to_vec()),
+                (10, vec![0x15]),
+            ]
+        );
+    }
+
+    #[test]
+    fn an_identity_a_module_would_refuse_is_named() {
+        let robot = 0x2052;
+        let with = |change: fn(&mut RadioIdentity)| {
+            let mut identity = RadioIdentity::default();
+            change(&mut identity);
+            identity.validate(robot).unwrap_err()
+        };
+        assert!(with(|i| i.host_address = 0x2052).contains("robot's too"));
+        assert!(with(|i| i.host_address = 0xFFFF).contains("broadcast"));
+        assert!(with(|i| i.channel = 0x1B).contains("0x0B to 0x1A"));
+        assert!(with(|i| i.robot_node_id = " LEADING".into()).contains("robot node id"));
+        assert!(with(|i| i.host_node_id = "X".repeat(21)).contains("at most 20"));
+        assert!(with(|i| i.host_node_id = "tab\there".into()).contains("printable"));
     }
 
     #[test]

@@ -135,6 +135,15 @@ impl Registers {
     }
 }
 
+/// Whether a node identifier (`NI`) is one a module takes: at most 20
+/// printable ASCII characters, not starting with a space (the 802.15.4
+/// manual's `NI`).
+pub fn valid_node_id(id: &[u8]) -> bool {
+    id.len() <= NODE_ID_MAX
+        && id.iter().all(|b| (0x20..=0x7E).contains(b))
+        && id.first() != Some(&b' ')
+}
+
 /// Whether `parameter` is a value `command` takes.
 fn valid(command: &[u8; 2], parameter: &[u8], width: usize) -> bool {
     let number = || {
@@ -150,7 +159,7 @@ fn valid(command: &[u8; 2], parameter: &[u8], width: usize) -> bool {
         b"RR" => within(0, 6),
         // 0–7 are the standard rates; above 0x80 a rate in baud.
         b"BD" => number().is_some_and(|n| n <= 7 || n >= 0x80),
-        b"NI" => parameter.len() <= NODE_ID_MAX && parameter.iter().all(u8::is_ascii_graphic),
+        b"NI" => valid_node_id(parameter),
         // Read-only: hardware, firmware, serial number.
         b"HV" | b"VR" | b"SH" | b"SL" => false,
         _ => parameter.len() <= width,

@@ -5,7 +5,7 @@
 //! back, paced to the baud rate when asked.
 
 use crate::faults::FaultConfig;
-use crate::radio::Radio;
+use crate::radio::{Radio, RadioIdentity};
 use crate::robot::RobotTwin;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -17,7 +17,7 @@ use tokio::sync::{mpsc, watch};
 use tokio::time::MissedTickBehavior;
 
 /// How to serve.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ServeOptions {
     /// The radios' API mode.
     pub api_mode: ApiMode,
@@ -31,6 +31,8 @@ pub struct ServeOptions {
     /// The serial line's rate, for the host radio's `BD` register (and the
     /// pace, with `pace_baud`).
     pub line_baud: u32,
+    /// Who the radios say they are.
+    pub identity: RadioIdentity,
 }
 
 impl Default for ServeOptions {
@@ -41,6 +43,7 @@ impl Default for ServeOptions {
             faults: FaultConfig::default(),
             fault_seed: None,
             line_baud: 57600,
+            identity: RadioIdentity::default(),
         }
     }
 }
@@ -134,8 +137,9 @@ where
         (t.config().address, t.config().seed)
     };
     let rng = ChaCha8Rng::seed_from_u64(options.fault_seed.unwrap_or(seed) ^ 0x5241_4449_4F00);
-    let mut radio =
-        Radio::new(options.api_mode, address, options.faults, rng).with_baud(options.line_baud);
+    let mut radio = Radio::new(options.api_mode, address, options.faults, rng)
+        .with_identity(&options.identity)
+        .with_baud(options.line_baud);
     // The firmware hands the radio the next read-back packet while fewer
     // than READBACK_BACKLOG bytes wait to go out; frames still in the air
     // (a delay) do not hold it back, so a delay adds latency only.
