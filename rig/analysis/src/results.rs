@@ -23,6 +23,8 @@ pub struct TrialRow {
     pub unit: String,
     /// Whether the tail hit its stop.
     pub hit_stop: Option<bool>,
+    /// How a turn-path trial turned (empty for other trials).
+    pub method: String,
 }
 
 /// One condition of one protocol, summarised.
@@ -36,6 +38,8 @@ pub struct ConditionSummary {
     pub leg_hz: Option<f64>,
     /// Commanded angle, degrees.
     pub command_deg: Option<f64>,
+    /// How a turn-path condition turned (empty for other protocols).
+    pub method: String,
     /// Trials.
     pub n: usize,
     /// Mean result.
@@ -94,6 +98,8 @@ pub fn load_results(path: &Path) -> Result<Vec<TrialRow>, String> {
         unit?,
         hit_stop?,
     );
+    // Only runs with turn-path trials have it.
+    let method = headers.iter().position(|h| h == "method");
     let mut rows = Vec::new();
     for record in reader.records() {
         let r = record.map_err(|e| format!("{}: {e}", path.display()))?;
@@ -107,6 +113,7 @@ pub fn load_results(path: &Path) -> Result<Vec<TrialRow>, String> {
             result: opt(result).unwrap_or(f64::NAN),
             unit: r.get(unit).unwrap_or("").into(),
             hit_stop: r.get(hit_stop).and_then(|v| v.parse().ok()),
+            method: method.and_then(|i| r.get(i)).unwrap_or("").into(),
         });
     }
     Ok(rows)
@@ -117,7 +124,10 @@ pub fn summarize(rows: &[TrialRow]) -> Vec<ConditionSummary> {
     let mut out: Vec<ConditionSummary> = Vec::new();
     for row in rows {
         let same = |s: &ConditionSummary| {
-            s.protocol == row.protocol && s.leg_hz == row.leg_hz && s.command_deg == row.command_deg
+            s.protocol == row.protocol
+                && s.leg_hz == row.leg_hz
+                && s.command_deg == row.command_deg
+                && s.method == row.method
         };
         if out.iter().any(same) {
             continue;
@@ -128,6 +138,7 @@ pub fn summarize(rows: &[TrialRow]) -> Vec<ConditionSummary> {
                 r.protocol == row.protocol
                     && r.leg_hz == row.leg_hz
                     && r.command_deg == row.command_deg
+                    && r.method == row.method
             })
             .collect();
         let n = group.len();
@@ -143,6 +154,7 @@ pub fn summarize(rows: &[TrialRow]) -> Vec<ConditionSummary> {
             kind: row.kind.clone(),
             leg_hz: row.leg_hz,
             command_deg: row.command_deg,
+            method: row.method.clone(),
             n,
             mean,
             sd,
@@ -168,6 +180,7 @@ mod tests {
             result,
             unit: "deg/s".into(),
             hit_stop: None,
+            method: String::new(),
         }
     }
 

@@ -9,8 +9,12 @@
 //! (or, for a step, jumps towards the target). Yaw comes from the firmware's
 //! forward-Euler integral of the gyro (`yawAngle`), interpolated in time.
 
-use rig_campaign::protocols::{Evaluator, GYRO_DEADBAND_DEG, Measure, RobotTrial, TrialResult};
+use crate::path::{Pose, turn_metrics};
+use rig_campaign::protocols::{
+    Evaluator, GYRO_DEADBAND_DEG, Measure, RobotTrial, TrialResult, TurnMethod,
+};
 use rig_model::RobotParams;
+use rig_wire::tracker::TrackFrame;
 use rig_wire::{Layout, Sample};
 
 /// The evaluator of the paper's trials.
@@ -56,6 +60,25 @@ fn onset(times: &[f64], command: &[f64], threshold: f64) -> Option<f64> {
         return Some(times[0] - CONTROL_PERIOD_S);
     }
     Some(0.5 * (times[i - 1] + times[i] - CONTROL_PERIOD_S))
+}
+
+/// The lag of a free-fall flick that started at `start` (`crate::lag`), s;
+/// `None` when the telemetry has no yaw rate or the fit fails.
+fn flick_lag(
+    layout: &Layout,
+    samples: &[Sample],
+    times: &[f64],
+    tail: &[f64],
+    start: f64,
+    params: &RobotParams,
+) -> Option<f64> {
+    let rate = series(layout, samples, "gyroZ").ok()?;
+    // The encoder reads φ − θ = −ψ.
+    let psi = -at(times, tail, start)?.to_radians();
+    let response = crate::lag::free_fall_response(params, psi, 0.15);
+    crate::lag::fit_lag(times, &rate, start, &response)
+        .ok()
+        .map(|f| f.lag_s)
 }
 
 /// When a gyro turn of `command` degrees got where: the first time it came
@@ -135,14 +158,22 @@ impl Evaluator for PaperTrials {
                 };
                 let turned = y1 - y0;
                 if trial.measure == Measure::ActuationYawRate {
+                    let mut extra = vec![
+                        ("turned_deg".into(), turned),
+                        ("actuation_start_s".into(), start - times[0]),
+                    ];
+                    // In the air nothing but the tail moves the body: the
+                    // rate's rise dates the torque (IV-A's lag).
+                    if trial.airborne
+                        && let Some(lag) = flick_lag(layout, samples, &times, &tail, start, params)
+                    {
+                        extra.push(("lag_ms".into(), lag * 1e3));
+                    }
                     return Ok(TrialResult {
                         value: turned / w,
                         unit: "deg/s".into(),
                         hit_stop: None,
-                        extra: vec![
-                            ("turned_deg".into(), turned),
-                            ("actuation_start_s".into(), start - times[0]),
-                        ],
+                        extra,
                     });
                 }
                 let stop = -params.tail.stop_max.to_degrees();
@@ -209,7 +240,108 @@ impl Evaluator for PaperTrials {
                     extra: vec![("steady_state_error_deg".into(), (steady - target).abs())],
                 })
             }
+            Measure::TurnPath => Err("a turn-path trial is measured from its track".into()),
         }
+    }
+
+    /// A turn-path trial: the turn's command found in the telemetry (the
+    /// tail's full effort, or for the legs the leg queue's start plus its
+    /// straight run), then the path metrics of [`crate::path`] on the track.
+    /// A track without headings takes the gyro's (`yawAngle`) at each frame.
+    fn evaluate_path(
+        &self,
+        trial: &RobotTrial,
+        layout: &Layout,
+        samples: &[Sample],
+        params: &RobotParams,
+        track: &[TrackFrame],
+    ) -> Result<TrialResult, String> {
+        if samples.len() < 4 {
+            return Err(format!("only {} telemetry samples", samples.len()));
+        }
+        let times = series(layout, samples, &layout.fields[layout.time_field].name)?;
+        let yaw = series(layout, samples, "yawAngle")?;
+        let command_at = match trial.condition.method {
+            Some(TurnMethod::Legs) => {
+                let input = series(layout, samples, "inputL")?;
+                let lead = trial
+                    .moves
+                    .first()
+                    .map_or(0.0, |m| f64::from(m.duration_ms) * 1e-3);
+                let started = input
+                    .iter()
+                    .position(|v| *v > 0.0)
+                    .ok_or("the telemetry shows the legs never started (inputL stays 0)")?;
+                times[started] + lead
+            }
+            _ => {
+                let command = series(layout, samples, "tailCmd")?;
+                onset(&times, &command, -50.0).ok_or(
+                    "the telemetry shows no tail actuation (tailCmd never held at -50 % or below)",
+                )?
+            }
+        };
+        // Telemetry time from its first sample, which the firmware takes one
+        // tick after the recording starts: the track's time from the sync.
+        let to_track = |t: f64| t - times[0] + CONTROL_PERIOD_S;
+        let yaw0 = yaw[0];
+        let poses: Vec<Pose> = track
+            .iter()
+            .map(|f| {
+                let heading = f.heading_deg.or_else(|| {
+                    at(&times, &yaw, f.t + times[0] - CONTROL_PERIOD_S).map(|y| y - yaw0)
+                });
+                heading.map(|h| Pose {
+                    t: f.t,
+                    x: f.x,
+                    y: f.y,
+                    heading_deg: h,
+                })
+            })
+            .collect::<Option<Vec<_>>>()
+            .ok_or("a track frame has no heading and the telemetry none at its time")?;
+        let target = trial.condition.command_deg.unwrap_or(90.0);
+        // The straight run after the turn ends where the plan's queues do:
+        // the trial's duration after its lead.
+        let lead = match trial.condition.method {
+            Some(TurnMethod::Legs) => trial.moves.first().map(|m| m.duration_ms),
+            _ => trial.tail.first().map(|t| t.duration_ms),
+        }
+        .map_or(0.0, |ms| f64::from(ms) * 1e-3);
+        let end = to_track(command_at) + trial.duration.as_secs_f64() - lead;
+        let m = turn_metrics(&poses, to_track(command_at), end, target, 0.2)
+            .map_err(|e| format!("the track: {e}"))?;
+        let body_length = 2.0 * params.body_half_length;
+        let mut extra = vec![
+            ("turn_deg".to_string(), m.turn_deg),
+            ("heading_error_deg".to_string(), m.heading_error_deg),
+            ("speed_before_m_s".to_string(), m.speed_before),
+            ("speed_during_m_s".to_string(), m.speed_during),
+            ("speed_after_m_s".to_string(), m.speed_after),
+            ("slowdown_pct".to_string(), m.slowdown_pct()),
+            ("path_length_m".to_string(), m.path_length_m),
+            (
+                "body_lengths_per_s".to_string(),
+                m.speed_before / body_length,
+            ),
+            (
+                "turn_start_s".to_string(),
+                m.turn_span_s.0 - to_track(command_at),
+            ),
+        ];
+        if m.radius_m.is_finite() {
+            extra.push(("radius_cm".to_string(), m.radius_m * 100.0));
+            extra.push((
+                "radius_body_lengths".to_string(),
+                m.radius_body_lengths(body_length),
+            ));
+        }
+        Ok(TrialResult {
+            value: m.turn_time_s,
+            unit: "s".into(),
+            hit_stop: None,
+            extra,
+        })
     }
 }
 
@@ -309,6 +441,7 @@ mod window_tests {
                 leg_hz: Some(10.0),
                 command_deg: Some(60.0),
                 repeat: 0,
+                method: None,
             },
             airborne: false,
             reset_tail: None,

@@ -18,6 +18,7 @@ pub mod simulate;
 pub mod station;
 pub mod store;
 pub mod sweep_run;
+pub mod tracker_role;
 pub mod trials;
 
 pub use fixtures::{FixtureError, load_motor, load_robot};

@@ -23,6 +23,7 @@ pub const KINDS: &[&str] = &[
     "closed-loop-battery",
     "free-fall",
     "tail-step",
+    "turn-path",
 ];
 
 /// A validated campaign.

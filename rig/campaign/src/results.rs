@@ -60,7 +60,7 @@ pub const RESULTS_COLUMNS: &[(&str, &str, &str)] = &[
     (
         "kind",
         "",
-        "the protocol's kind: free-fall, tail-step, open-loop-battery, closed-loop-battery, slope-friction",
+        "the protocol's kind: free-fall, tail-step, open-loop-battery, closed-loop-battery, slope-friction, turn-path",
     ),
     ("trial", "", "the trial's index in its protocol, from 0"),
     (
@@ -100,6 +100,21 @@ pub fn extra_meaning(name: &str) -> &'static str {
         "half_time_s" => "time from the command until the heading reached half of it",
         "peak_time_s" => "time from the command until the heading's peak",
         "turned_deg" => "the heading change the turn made",
+        "lag_ms" => {
+            "delay from the tail command to torque, fitted to the free-fall yaw rate's rise"
+        }
+        "method" => "how a turn-path trial turned: legs, tail-open-loop or tail-closed-loop",
+        "turn_deg" => "the heading change from before the turn to the end of the trial (turn path)",
+        "heading_error_deg" => "the turn less its target (turn path)",
+        "radius_cm" => "radius of the circle fitted to the path over 10-90 % of the turn",
+        "radius_body_lengths" => "that radius in body lengths",
+        "speed_before_m_s" => "path speed over the 0.2 s before the turn command",
+        "speed_during_m_s" => "path speed over 10-90 % of the turn",
+        "speed_after_m_s" => "path speed over the trial's last 0.2 s",
+        "slowdown_pct" => "how much slower the turn ran than before it, % of the speed before",
+        "path_length_m" => "length of the tracked path over the whole trial",
+        "body_lengths_per_s" => "speed before the turn in body lengths per second",
+        "turn_start_s" => "time from the turn command until the heading reached 10 % of the turn",
         "steady_state_error_deg" => "the tail's distance from its set point once settled",
         _ => "a number the trial's evaluation gave, its unit last in its name",
     }
@@ -119,10 +134,14 @@ fn number(v: Option<f64>) -> String {
 pub fn results_csv(campaign: &Campaign, journal: &Journal) -> Vec<u8> {
     let trials = journal.trials();
     let extras = extra_columns(&trials);
+    // Only a run with turn-path trials has a method column, so every other
+    // run's file stays as it was.
+    let methods = trials.iter().any(|t| t.method.is_some());
     let mut w = csv::Writer::from_writer(Vec::new());
     let header: Vec<&str> = RESULTS_COLUMNS
         .iter()
         .map(|c| c.0)
+        .chain(methods.then_some("method"))
         .chain(extras.iter().map(String::as_str))
         .collect();
     let _ = w.write_record(&header);
@@ -145,6 +164,9 @@ pub fn results_csv(campaign: &Campaign, journal: &Journal) -> Vec<u8> {
                 t.hit_stop.map_or(String::new(), |h| h.to_string()),
                 t.seed.to_string(),
             ];
+            if methods {
+                record.push(t.method.clone().unwrap_or_default());
+            }
             record.extend(extras.iter().map(|k| number(t.extra.get(k).copied())));
             let _ = w.write_record(&record);
         }

@@ -7,9 +7,9 @@
 //! journaled as a failed attempt and run again, as the station's retry
 //! policy allows; it is journaled done once. Called by `runner`.
 
-use crate::protocols::RobotTrial;
 use crate::protocols::batteries::Battery;
 use crate::protocols::slope::SlopeFriction;
+use crate::protocols::{Measure, RobotTrial};
 use crate::record::{
     Device, Event, Interrupted, ProtocolDone, ReadbackStats, SlopeStep, TrialAttemptFailed,
     TrialDone,
@@ -238,6 +238,13 @@ pub(crate) async fn run_battery(
         let mut attempt = 1;
         let (robot, samples, result) = loop {
             let mut robot = cx.bench.robot(seed, attempt).await?;
+            if trial.measure == Measure::TurnPath
+                && let Some(twin) = &robot.twin
+            {
+                let mut twin = twin.lock().expect("twin lock");
+                twin.keep_pose_log();
+                twin.take_pose_log();
+            }
             let resends_before = robot.robot.resends();
             let mut hands = cx.bench.hands(&robot);
             let mut cancel = cx.cancel.clone();
@@ -265,9 +272,26 @@ pub(crate) async fn run_battery(
                     attempt += 1;
                 }
                 Some(Ok(samples)) => {
-                    let result =
+                    let result = if trial.measure == Measure::TurnPath {
+                        trial_track(cx, &battery.name, trial, &robot, seed).and_then(|track| {
+                            let aligned = track.aligned();
+                            cx.write_data(
+                                &format!("{}/trial-{:04}-track.csv", battery.name, trial.index),
+                                rig_wire::tracker::write_track(&track).as_bytes(),
+                            )
+                            .map_err(|e| e.to_string())?;
+                            cx.evaluator.evaluate_path(
+                                trial,
+                                &role.layout,
+                                &samples,
+                                &role.robot.params,
+                                &aligned,
+                            )
+                        })
+                    } else {
                         cx.evaluator
-                            .evaluate(trial, &role.layout, &samples, &role.robot.params);
+                            .evaluate(trial, &role.layout, &samples, &role.robot.params)
+                    };
                     let resends = robot.robot.resends() - resends_before;
                     match result {
                         Ok(result) => {
@@ -338,6 +362,9 @@ pub(crate) async fn run_battery(
             samples: Some(samples.len()),
             steps: None,
             readback: readback_stats(&robot),
+            method: trial.condition.method.map(|m| m.name().to_string()),
+            track_file: (trial.measure == Measure::TurnPath)
+                .then(|| format!("{}/trial-{:04}-track.csv", battery.name, trial.index)),
         }))?;
         cx.observer
             .trial_done(&battery.name, trial.index, result.value, &result.unit);
@@ -354,6 +381,31 @@ pub(crate) async fn run_battery(
             format!("{total} trials ({ran} run now)")
         },
     })
+}
+
+/// The tracker's track of a turn-path trial: the emulated camera films the
+/// twin's pose log from the recording's start; a real bench's files are
+/// read. An error says why there is none.
+fn trial_track(
+    cx: &Context<'_, '_>,
+    protocol: &str,
+    trial: &RobotTrial,
+    robot: &TrialRobot,
+    seed: u64,
+) -> Result<rig_wire::tracker::Track, String> {
+    let tracker = cx.station.tracker.as_ref().ok_or_else(|| {
+        "the station has no tracker: add a [tracker] table (docs/tracker-format.md)".to_string()
+    })?;
+    let (poses, sync_t) = match &robot.twin {
+        Some(twin) => {
+            let mut twin = twin.lock().expect("twin lock");
+            (twin.take_pose_log(), twin.recording_started_s())
+        }
+        None => (Vec::new(), None),
+    };
+    tracker
+        .track(protocol, trial.index, &poses, sync_t, seed)
+        .map_err(|e| e.to_string())
 }
 
 /// The slope-friction bisections, one journaled trial per bisection.
@@ -433,6 +485,8 @@ pub(crate) async fn run_slope(
                     .collect(),
             ),
             readback: None,
+            method: None,
+            track_file: None,
         }))?;
         cx.observer
             .trial_done(&slope.name, index, mu, "dimensionless");

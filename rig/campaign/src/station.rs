@@ -46,6 +46,10 @@ pub struct Station {
     pub robot: Option<RobotRole>,
     /// The dynamometer, if the station has one.
     pub dynamometer: Option<DynoRole>,
+    /// The tracker (position on the floor), if the station has one: an
+    /// emulated robot gets an emulated camera unless the file says
+    /// otherwise.
+    pub tracker: Option<crate::tracker_role::TrackerRole>,
     /// Run on the wall clock even when every device is emulated (a demo, or
     /// a test that must interrupt a run part-way).
     pub wall_clock: bool,
@@ -186,6 +190,7 @@ struct RawStation {
     description: String,
     robot: Option<RawRobotRole>,
     dynamometer: Option<RawDynoRole>,
+    tracker: Option<crate::tracker_role::RawTrackerRole>,
     clock: Option<Spanned<String>>,
 }
 
@@ -551,16 +556,25 @@ pub fn parse_station(path: &Path, text: &str) -> Result<Station, FixtureError> {
             }
         },
     };
+    let robot = raw
+        .robot
+        .as_ref()
+        .map(|r| robot_role(&check, path, r))
+        .transpose()?;
+    let tracker = match &raw.tracker {
+        Some(t) => Some(crate::tracker_role::tracker_role(&check, path, t)?),
+        None => robot
+            .as_ref()
+            .filter(|r| matches!(r.location, RobotLocation::Emulated { .. }))
+            .map(|_| crate::tracker_role::TrackerRole::Emulated(Default::default())),
+    };
     Ok(Station {
         wall_clock,
+        tracker,
         name: raw.name,
         source: path.to_path_buf(),
         text: text.to_string(),
-        robot: raw
-            .robot
-            .as_ref()
-            .map(|r| robot_role(&check, path, r))
-            .transpose()?,
+        robot,
         dynamometer: raw
             .dynamometer
             .as_ref()

@@ -10,10 +10,12 @@ pub mod dyno;
 pub mod imageproc;
 pub mod readback;
 pub mod robot;
+pub mod tracker;
 pub mod transport;
 
 pub use dyno::{Dsp6001, Dynamometer, DynoError, DynoLink, DynoReading};
 pub use imageproc::{ImageprocRobot, RobotLink};
 pub use readback::ReadbackReport;
 pub use robot::{ReadbackProgress, Robot, RobotError};
+pub use tracker::{FileTracker, Tracker, TrackerError};
 pub use transport::{ByteStream, TransportError};

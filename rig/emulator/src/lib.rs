@@ -9,6 +9,8 @@
 //!   [`registers`]: the AT registers it answers.
 //! - [`dyno`]: the dynamometer twin: the tail motor on a hysteresis brake
 //!   behind a DSP6001-style controller.
+//! - [`tracker`]: a camera over the twin's floor: the body's pose filmed at a
+//!   frame rate with noise and latency, marked at the sync event.
 //! - [`serve`]: the loop that runs both on a byte stream at 1 kHz, in real
 //!   or virtual (paused tokio) time, pacing output to the baud rate.
 
@@ -18,9 +20,10 @@ pub mod radio;
 pub mod registers;
 pub mod robot;
 pub mod serve;
+pub mod tracker;
 
 pub use dyno::{DynoFaults, DynoTwin, DynoTwinConfig, serve_dyno};
 pub use faults::FaultConfig;
 pub use radio::{Radio, RadioIdentity};
-pub use robot::{Environment, GroundModel, RobotTwin, TwinConfig};
+pub use robot::{BodyPose, Environment, GroundModel, RobotTwin, TwinConfig};
 pub use serve::{ClientEvents, Clients, ServeOptions, serve_robot, serve_robot_to_clients};

@@ -64,6 +64,15 @@ impl Lab {
         })
     }
 
+    /// One number of every turn-path trial of `method` (`*`: all of them).
+    fn path_values(&self, method: &str, field: &str) -> Vec<f64> {
+        self.paths
+            .iter()
+            .filter(|t| method == "*" || t.method == method)
+            .filter_map(|t| t.get(field))
+            .collect()
+    }
+
     /// The run's evidence for `measure`; for a published number that is one
     /// trial (`single`), the timings compare with where one trial of the
     /// run's would fall, not with the interval of their mean.
@@ -82,6 +91,7 @@ impl Lab {
         match (name, num) {
             ("open_loop_mean", Some(hz)) => or_none(self.open.at(hz).and_then(mean_interval)),
             ("free_fall_mean", _) => or_none(mean_interval(&self.free_fall)),
+            ("free_fall_lag", _) => or_none(mean_interval(&self.lags)),
             ("closed_loop_rms", Some(c)) => {
                 let errors: Vec<f64> = self.turns_at(c).iter().map(|t| t.error).collect();
                 or_none(rms_interval(&errors))
@@ -169,6 +179,41 @@ impl Lab {
             ("tail_step_error", _) => or_none(mean_interval(
                 &self.steps.iter().map(|s| s.1).collect::<Vec<_>>(),
             )),
+            // turn_path@METHOD:FIELD, the mean of a turn-path number over
+            // one way of turning's trials.
+            ("turn_path", _) => {
+                let Some((method, field)) = arg.split_once(':') else {
+                    return Evidence::None;
+                };
+                or_none(timing(&self.path_values(method, field)))
+            }
+            // turn_path_ratio@A/B:FIELD, the ratio of two methods' means; its
+            // interval takes each mean's interval at the ends that make it
+            // widest (both means must be positive).
+            ("turn_path_ratio", _) => {
+                let Some((pair, field)) = arg.split_once(':') else {
+                    return Evidence::None;
+                };
+                let Some((a, b)) = pair.split_once('/') else {
+                    return Evidence::None;
+                };
+                let (Some(a), Some(b)) = (
+                    mean_interval(&self.path_values(a, field)),
+                    mean_interval(&self.path_values(b, field)),
+                ) else {
+                    return Evidence::None;
+                };
+                if a.low <= 0.0 || b.low <= 0.0 {
+                    return Evidence::None;
+                }
+                Evidence::Estimate {
+                    value: a.value / b.value,
+                    low: a.low / b.high,
+                    high: a.high / b.low,
+                    lower: a.lower / b.upper,
+                    upper: a.upper / b.lower,
+                }
+            }
             ("ttest", _) => {
                 let mut p = Vec::new();
                 for pair in arg.split(',') {

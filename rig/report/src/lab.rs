@@ -139,6 +139,12 @@ pub(crate) struct Lab {
     pub(crate) robot_file: Option<std::path::PathBuf>,
     /// What calibrated the robot file, from its `[calibration]` table.
     pub(crate) calibration_note: Option<String>,
+    /// The free-fall flicks' fitted motor lags, ms.
+    pub(crate) lags: Vec<f64>,
+    /// The turn-path trials.
+    pub(crate) paths: Vec<crate::paths::PathTrial>,
+    /// The first track of each way of turning, for the paths figure.
+    pub(crate) path_tracks: Vec<(String, Vec<rig_wire::tracker::TrackFrame>)>,
 }
 
 /// What the run's campaign.toml planned that the report quotes.
@@ -309,7 +315,16 @@ impl Lab {
                 .collect(),
             _ => Vec::new(),
         };
+        let (paths, path_tracks) = crate::paths::gather(dir, &journal);
+        let lags = journal
+            .trials_of("free-fall")
+            .iter()
+            .filter_map(|t| t.extra.get("lag_ms").copied())
+            .collect();
         Lab {
+            lags,
+            paths,
+            path_tracks,
             journal,
             claims: claims.to_vec(),
             params,
@@ -422,6 +437,11 @@ pub fn write_report(
     crate::sections::open_loop(&lab, &mut out);
     crate::sections::closed_loop(&lab, &mut out);
     crate::sections::tail_step(&lab, dir, &mut out);
+    // Only runs that turned along a path get the section, so reports of
+    // campaigns without one read as before.
+    if !lab.paths.is_empty() {
+        crate::paths::section(&lab, &mut out);
+    }
     crate::sections::model(&lab, dir, &mut out);
 
     let mut written = Vec::new();

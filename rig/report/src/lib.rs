@@ -12,6 +12,7 @@ mod evidence;
 pub mod lab;
 pub mod motor;
 pub mod paper;
+mod paths;
 mod sections;
 pub mod stability;
 pub mod svg;

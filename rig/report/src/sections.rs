@@ -193,6 +193,12 @@ pub(crate) fn free_fall(lab: &Lab, out: &mut Out) {
             d.n, d.mean, d.sd, d.ci95, lab.model.as_ref().map_or("–".into(), |m| format!("{:.1} °/s", m.free_fall)),
             lab.paper_value("free-fall-measured"), lab.paper_value("free-fall-model")
         )));
+        if let Some(i) = rig_analysis::stats::mean_interval(&lab.lags) {
+            out.blocks.push(Block::Para(format!(
+                "Motor lag, fitted to each flick's yaw-rate rise against the model's free-fall response: {:.2} ms (95 % CI {:.2} to {:.2}, {} flicks); the paper assumes {} ms to explain its free-fall gap. The twin's own lag is set from that number (a calibration), so this checks the estimate, not the paper.",
+                i.value, i.low, i.high, lab.lags.len(), lab.paper_value("free-fall-lag")
+            )));
+        }
     }
 }
 

@@ -11,6 +11,7 @@
 //!   decoding and what the robot sends back.
 //! - [`telemetry`]: telemetry samples decoded through a layout descriptor.
 //! - [`magtrol`]: the dynamometer controller's ASCII command lines.
+//! - [`tracker`]: the tracker's CSV file of tracked frames.
 
 pub mod at;
 pub mod capture;
@@ -19,6 +20,7 @@ pub mod magtrol;
 pub mod payload;
 pub mod segments;
 pub mod telemetry;
+pub mod tracker;
 pub mod xbee;
 
 pub use commands::{Command, HostCommand, Reply};

@@ -1,11 +1,13 @@
 //! The paper's trial batteries (sections IV and V) as protocols that plan
 //! robot trials: `open-loop-battery` (IV-B, Fig. 10), `closed-loop-battery`
 //! (V-B, Table I, Fig. 13), `free-fall` (IV-A, Fig. 9) and `tail-step`
-//! (V-A). Every trial that turns first parks the tail at the right end of
-//! its range, as the paper says a large turn must.
+//! (V-A), and `turn-path` (V-C, Figs. 14-15: run, turn 90° by the legs, the
+//! tail open-loop or the tail under gyro control, run on, with the tracker
+//! following the path). Every trial that turns with the tail first parks it
+//! at the right end of its range, as the paper says a large turn must.
 
 use super::{
-    Condition, Gains, Measure, RobotTrial, TELEMETRY_HZ, count, gains, leg_frequencies,
+    Condition, Gains, Measure, RobotTrial, TELEMETRY_HZ, TurnMethod, count, gains, leg_frequencies,
     list_within_limit, reset_angle, run_segment, seconds, trials_within_limit,
 };
 use crate::fixtures::{Checker, FixtureError};
@@ -45,6 +47,11 @@ pub struct RawBattery {
     steering_gains: Option<Spanned<Vec<i64>>>,
     tail_gains: Option<Spanned<Vec<i64>>>,
     max_rms_error_deg: Option<Spanned<f64>>,
+    methods: Option<Spanned<Vec<String>>>,
+    turn_deg: Option<Spanned<f64>>,
+    after_s: Option<Spanned<f64>>,
+    legs_rate_deg_s: Option<Spanned<f64>>,
+    legs_after_s: Option<Spanned<f64>>,
 }
 
 /// Which battery.
@@ -58,6 +65,8 @@ pub enum BatteryKind {
     FreeFall,
     /// A step of the tail position loop.
     TailStep,
+    /// Run, turn by each method, run on; the tracker follows the path.
+    TurnPath,
 }
 
 impl BatteryKind {
@@ -68,6 +77,7 @@ impl BatteryKind {
             BatteryKind::ClosedLoop => "closed-loop-battery",
             BatteryKind::FreeFall => "free-fall",
             BatteryKind::TailStep => "tail-step",
+            BatteryKind::TurnPath => "turn-path",
         }
     }
 
@@ -85,6 +95,18 @@ impl BatteryKind {
                 "max_rms_error_deg",
             ],
             BatteryKind::TailStep => &["step_from_deg", "step_deg", "hold_s"],
+            BatteryKind::TurnPath => &[
+                "methods",
+                "leg_hz",
+                "run_s",
+                "turn_deg",
+                "control_s",
+                "actuation_s",
+                "after_s",
+                "legs_rate_deg_s",
+                "legs_after_s",
+                "tail_reset_deg",
+            ],
         }
     }
 
@@ -95,6 +117,7 @@ impl BatteryKind {
             Self::ClosedLoop,
             Self::FreeFall,
             Self::TailStep,
+            Self::TurnPath,
         ]
         .into_iter()
         .find(|k| k.name() == name)
@@ -128,7 +151,7 @@ impl Battery {
     ) -> Result<Self, FixtureError> {
         let key = |k: &str| format!("protocol[{index}].{k}");
         // A key of another kind is an error, not silently ignored.
-        let given: [(&str, Option<std::ops::Range<usize>>); 11] = [
+        let given: [(&str, Option<std::ops::Range<usize>>); 16] = [
             ("leg_hz", raw.leg_hz.as_ref().map(Spanned::span)),
             ("run_s", raw.run_s.as_ref().map(Spanned::span)),
             ("actuation_s", raw.actuation_s.as_ref().map(Spanned::span)),
@@ -149,6 +172,14 @@ impl Battery {
                 "max_rms_error_deg",
                 raw.max_rms_error_deg.as_ref().map(Spanned::span),
             ),
+            ("methods", raw.methods.as_ref().map(Spanned::span)),
+            ("turn_deg", raw.turn_deg.as_ref().map(Spanned::span)),
+            ("after_s", raw.after_s.as_ref().map(Spanned::span)),
+            (
+                "legs_rate_deg_s",
+                raw.legs_rate_deg_s.as_ref().map(Spanned::span),
+            ),
+            ("legs_after_s", raw.legs_after_s.as_ref().map(Spanned::span)),
         ];
         let takes = kind.parameters();
         for (k, span) in given {
@@ -234,6 +265,7 @@ impl Battery {
                             leg_hz: (kind == BatteryKind::OpenLoop).then_some(f),
                             command_deg: None,
                             repeat: r,
+                            method: None,
                         };
                         push(
                             condition,
@@ -290,6 +322,7 @@ impl Battery {
                             leg_hz: Some(f),
                             command_deg: Some(c),
                             repeat: r,
+                            method: None,
                         };
                         push(condition, turn_trial(f, run_s, control, c, reset));
                     }
@@ -315,8 +348,113 @@ impl Battery {
                         leg_hz: None,
                         command_deg: Some(step),
                         repeat: r,
+                        method: None,
                     };
                     push(condition, step_trial(from, step, hold));
+                }
+            }
+            BatteryKind::TurnPath => {
+                let f = match &raw.leg_hz {
+                    None => 10.0,
+                    Some(v) if v.get_ref().len() == 1 => {
+                        leg_frequencies(check, &key("leg_hz"), &raw.leg_hz, &[])?[0]
+                    }
+                    Some(v) => {
+                        return Err(check.invalid(
+                            v.span(),
+                            format!("{} takes one leg frequency, e.g. [10]", key("leg_hz")),
+                        ));
+                    }
+                };
+                if f < 1.0 {
+                    let span = raw.leg_hz.as_ref().map_or(0..0, |v| v.span());
+                    return Err(check.invalid(
+                        span,
+                        format!(
+                            "{}: a path needs the robot running: give at least 1 Hz",
+                            key("leg_hz")
+                        ),
+                    ));
+                }
+                let methods = match &raw.methods {
+                    None => TurnMethod::ALL.to_vec(),
+                    Some(v) => {
+                        let names: Vec<&str> = TurnMethod::ALL.iter().map(|m| m.name()).collect();
+                        let mut methods = Vec::new();
+                        for name in v.get_ref() {
+                            let m = TurnMethod::from_name(name).ok_or_else(|| {
+                                check.invalid(
+                                    v.span(),
+                                    format!(
+                                        "{}: {name:?} is not a way to turn: give {}",
+                                        key("methods"),
+                                        names.join(", ")
+                                    ),
+                                )
+                            })?;
+                            if methods.contains(&m) {
+                                return Err(check.invalid(
+                                    v.span(),
+                                    format!("{}: {name:?} is given twice", key("methods")),
+                                ));
+                            }
+                            methods.push(m);
+                        }
+                        if methods.is_empty() {
+                            return Err(check.invalid(
+                                v.span(),
+                                format!(
+                                    "{} needs at least one of {}",
+                                    key("methods"),
+                                    names.join(", ")
+                                ),
+                            ));
+                        }
+                        methods
+                    }
+                };
+                let turn = raw.turn_deg.as_ref().map_or(Ok(90.0), |v| {
+                    check.range(&key("turn_deg"), v, 10.0, true, 180.0)
+                })?;
+                let control = seconds(check, &key("control_s"), &raw.control_s, 0.33, 5.0)?;
+                let actuation = seconds(check, &key("actuation_s"), &raw.actuation_s, 0.2, 2.0)?;
+                let after = seconds(check, &key("after_s"), &raw.after_s, 1.0, 30.0)?;
+                // The legs turn for longer: the paper's legged turn took
+                // about three times the tail's 1/3 s (V-C); three times that
+                // again leaves room for legs slower than the paper's.
+                let legs_after =
+                    seconds(check, &key("legs_after_s"), &raw.legs_after_s, 3.0, 30.0)?;
+                let rate = raw.legs_rate_deg_s.as_ref().map_or(Ok(360.0), |v| {
+                    check.range(&key("legs_rate_deg_s"), v, 10.0, true, 2000.0)
+                })?;
+                trials_within_limit(
+                    check,
+                    &key("trials"),
+                    raw.trials.as_ref().map_or(0..0, Spanned::span),
+                    methods.len(),
+                    trials,
+                )?;
+                let path = PathPlan {
+                    hz: f,
+                    run_s,
+                    turn_deg: turn,
+                    control_s: control,
+                    actuation_s: actuation,
+                    after_s: after,
+                    legs_after_s: legs_after,
+                    legs_rate_deg_s: rate,
+                    reset,
+                };
+                for &m in &methods {
+                    for r in 0..trials {
+                        let condition = Condition {
+                            leg_hz: Some(f),
+                            command_deg: Some(turn),
+                            repeat: r,
+                            method: Some(m),
+                        };
+                        push(condition, path.trial(m));
+                    }
                 }
             }
         }
@@ -410,6 +548,93 @@ fn turn_trial(hz: f64, run_s: f64, control_s: f64, command_deg: f64, reset: f64)
         duration,
         measure: Measure::TurnError,
         window_s: control_s,
+    }
+}
+
+/// What every turn-path trial shares.
+struct PathPlan {
+    hz: f64,
+    run_s: f64,
+    turn_deg: f64,
+    control_s: f64,
+    actuation_s: f64,
+    after_s: f64,
+    legs_after_s: f64,
+    legs_rate_deg_s: f64,
+    reset: f64,
+}
+
+impl PathPlan {
+    /// Run straight `run_s` with steering on; turn by `method`; run on
+    /// `after_s` (the legs: `legs_after_s`) with steering on again (holding the heading it reached, or,
+    /// for the legs, the heading reference they were turning to).
+    ///
+    /// The legs turn by a ramp of the steering loop's heading reference at
+    /// `legs_rate_deg_s`; the default 360°/s is faster than the legs can
+    /// follow, so the turn's time is the legs' own, not the ramp's.
+    fn trial(&self, method: TurnMethod) -> RobotTrial {
+        let ms = |s: f64| (s * 1e3).round() as u32;
+        let lead = ms(self.run_s);
+        let after = ms(if method == TurnMethod::Legs {
+            self.legs_after_s
+        } else {
+            self.after_s
+        });
+        let (window_s, moves, tail, reset) = match method {
+            TurnMethod::Legs => {
+                let window_s = self.turn_deg / self.legs_rate_deg_s;
+                let mut turning = run_segment(self.hz, ms(window_s), true);
+                turning.steering_rate = (self.legs_rate_deg_s * 14.375).round() as i16;
+                let moves = vec![
+                    run_segment(self.hz, lead, true),
+                    turning,
+                    run_segment(self.hz, after + LEG_MARGIN_MS, true),
+                ];
+                let total = lead + ms(window_s) + after;
+                // The tail straight back, as a legged robot runs.
+                (window_s, moves, vec![TailSegment::hold(0.0, total)], 0.0)
+            }
+            TurnMethod::TailOpenLoop | TurnMethod::TailClosedLoop => {
+                let (window_s, turning) = if method == TurnMethod::TailOpenLoop {
+                    let act = ms(self.actuation_s);
+                    (
+                        self.actuation_s,
+                        TailSegment::hold(FULL_EFFORT_TARGET_DEG, act),
+                    )
+                } else {
+                    let control = ms(self.control_s);
+                    (
+                        self.control_s,
+                        TailSegment::gyro_turn(self.turn_deg.round() as i16, control),
+                    )
+                };
+                let window = ms(window_s);
+                let moves = vec![
+                    run_segment(self.hz, lead, true),
+                    run_segment(self.hz, window, false),
+                    run_segment(self.hz, after + LEG_MARGIN_MS, true),
+                ];
+                let tail = vec![
+                    TailSegment::hold(self.reset as f32, lead),
+                    turning,
+                    TailSegment::idle(after),
+                ];
+                (window_s, moves, tail, self.reset)
+            }
+        };
+        let duration = Duration::from_millis(u64::from(lead + ms(window_s) + after));
+        RobotTrial {
+            index: 0,
+            condition: Condition::default(),
+            airborne: false,
+            reset_tail: Some((reset, RESET_TIME)),
+            moves,
+            tail,
+            samples: samples_for(duration),
+            duration,
+            measure: Measure::TurnPath,
+            window_s,
+        }
     }
 }
 

@@ -35,6 +35,44 @@ pub enum Measure {
     TurnError,
     /// 5 % settling time and steady-state error of a tail step.
     TailStep,
+    /// A turn's path on the floor, from the tracker: turn time, radius,
+    /// speeds, heading error.
+    TurnPath,
+}
+
+/// How a turn-path trial turns (paper V-C, Fig. 14).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum TurnMethod {
+    /// The legs' differential drive, the steering loop's heading reference
+    /// stepped by the turn.
+    Legs,
+    /// Full tail effort for a fixed time, no feedback.
+    TailOpenLoop,
+    /// The tail under gyro control.
+    TailClosedLoop,
+}
+
+impl TurnMethod {
+    /// Every method, in the paper's order.
+    pub const ALL: [TurnMethod; 3] = [
+        TurnMethod::Legs,
+        TurnMethod::TailOpenLoop,
+        TurnMethod::TailClosedLoop,
+    ];
+
+    /// The name in campaign files, journals and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            TurnMethod::Legs => "legs",
+            TurnMethod::TailOpenLoop => "tail-open-loop",
+            TurnMethod::TailClosedLoop => "tail-closed-loop",
+        }
+    }
+
+    /// The method of a name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
 }
 
 /// The condition a trial runs under.
@@ -46,6 +84,8 @@ pub struct Condition {
     pub command_deg: Option<f64>,
     /// Repetition number at this condition, from 0.
     pub repeat: u32,
+    /// How a turn-path trial turns.
+    pub method: Option<TurnMethod>,
 }
 
 /// One planned robot trial: what to queue, what to record, what to measure.
@@ -137,6 +177,21 @@ pub trait Evaluator: Send + Sync {
         samples: &[Sample],
         params: &RobotParams,
     ) -> Result<TrialResult, String>;
+
+    /// The result of a trial that measures a path ([`Measure::TurnPath`]),
+    /// from its telemetry and the tracker's `track` (aligned on the sync
+    /// event: time 0 is the telemetry's start).
+    fn evaluate_path(
+        &self,
+        trial: &RobotTrial,
+        layout: &Layout,
+        samples: &[Sample],
+        params: &RobotParams,
+        track: &[rig_wire::tracker::TrackFrame],
+    ) -> Result<TrialResult, String> {
+        let _ = (trial, layout, samples, params, track);
+        Err("this evaluator does not measure paths".into())
+    }
 }
 
 /// A constant-set-point leg segment at `hz` (100 counts per Hz) for `ms`.

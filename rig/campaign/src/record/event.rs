@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// One thing that happened in a run.
+// Events are made one at a time and written straight to the journal; a
+// trial's being the largest costs nothing worth a Box in every match.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Event {
@@ -207,7 +210,7 @@ pub struct TrialDone {
     /// The protocol.
     pub protocol: String,
     /// Its kind (`free-fall`, `tail-step`, `open-loop-battery`,
-    /// `closed-loop-battery`, `slope-friction`).
+    /// `closed-loop-battery`, `slope-friction`, `turn-path`).
     pub kind: String,
     /// The trial's index in the protocol, from 0.
     pub trial: usize,
@@ -238,6 +241,14 @@ pub struct TrialDone {
     /// How the telemetry read-back went on the link, for robot trials.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub readback: Option<ReadbackStats>,
+    /// How a turn-path trial turned (`legs`, `tail-open-loop`,
+    /// `tail-closed-loop`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
+    /// The tracker's file of a turn-path trial, relative to the run
+    /// directory (docs/tracker-format.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub track_file: Option<String>,
 }
 
 /// How one trial's telemetry read-back went (the driver's rule is in

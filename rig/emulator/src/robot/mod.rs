@@ -103,6 +103,19 @@ struct Recording {
     phase: u32,
 }
 
+/// The body's pose on the floor at a moment of the twin's clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyPose {
+    /// The twin's clock, s.
+    pub t: f64,
+    /// Position of the body's centre, m.
+    pub x: f64,
+    /// Position of the body's centre, m.
+    pub y: f64,
+    /// Heading, degrees, continuous (not wrapped).
+    pub heading_deg: f64,
+}
+
 /// The firmware twin.
 pub struct RobotTwin {
     config: TwinConfig,
@@ -136,6 +149,8 @@ pub struct RobotTwin {
     waiting: VecDeque<Payload>,
     leg_cycles_sides: [f64; 2],
     sent_log: Option<Vec<Vec<Vec<u8>>>>,
+    pose_log: Option<Vec<BodyPose>>,
+    recording_started_ms: Option<u64>,
     replies: VecDeque<Payload>,
     pid_gains: SetPidGains,
     environment: Environment,
@@ -175,6 +190,8 @@ impl RobotTwin {
             waiting: VecDeque::new(),
             leg_cycles_sides: [0.0; 2],
             sent_log: None,
+            pose_log: None,
+            recording_started_ms: None,
             replies: VecDeque::new(),
             pid_gains: SetPidGains::default(),
             environment: Environment::default(),
@@ -226,9 +243,40 @@ impl RobotTwin {
         self.sim.state()
     }
 
-    /// The body's planar position, m.
+    /// The planar position of the robot's centre of mass (body and tail),
+    /// m: where the legs carry it.
     pub fn position(&self) -> [f64; 2] {
         self.position
+    }
+
+    /// Where the body is on the floor, as a tracker sees a marker at its
+    /// centre: the centre of mass plus the body's offset from it, which
+    /// swings as the tail does (the body's translation during the tail's
+    /// impulse), and the body's heading, the same angle the gyro's rate
+    /// integrates.
+    pub fn body_pose(&self) -> BodyPose {
+        let s = self.sim.state();
+        let (r_body, ..) = rig_model::kinematics::positions_and_velocities(&self.config.params, s);
+        BodyPose {
+            t: self.clock_ms as f64 * 1e-3,
+            x: self.position[0] + r_body[0],
+            y: self.position[1] + r_body[1],
+            heading_deg: s.theta.to_degrees(),
+        }
+    }
+
+    /// Keep the body's pose at every firmware tick from now on (an emulated
+    /// tracker's ground truth), until taken.
+    pub fn keep_pose_log(&mut self) {
+        self.pose_log.get_or_insert_with(Vec::new);
+    }
+
+    /// The poses kept since the last take (empty if none are kept).
+    pub fn take_pose_log(&mut self) -> Vec<BodyPose> {
+        self.pose_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     /// Leg frequency the motors are at, Hz.
@@ -435,6 +483,13 @@ impl RobotTwin {
             remaining: samples.min(self.config.flash_samples),
             phase: 1000,
         });
+        self.recording_started_ms = Some(self.clock_ms);
+    }
+
+    /// When the last telemetry recording was started, on the twin's clock,
+    /// s: the sync event a tracker marks.
+    pub fn recording_started_s(&self) -> Option<f64> {
+        self.recording_started_ms.map(|ms| ms as f64 * 1e-3)
     }
 
     /// One millisecond of firmware time.
@@ -491,6 +546,12 @@ impl RobotTwin {
         self.step_physics(effort, steering + gait, mu, airborne, standing);
         self.read_sensors();
         self.record();
+        if self.pose_log.is_some() {
+            let pose = self.body_pose();
+            if let Some(log) = &mut self.pose_log {
+                log.push(pose);
+            }
+        }
     }
 
     fn step_physics(&mut self, effort: f64, moment: f64, mu: f64, airborne: bool, standing: bool) {

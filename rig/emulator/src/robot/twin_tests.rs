@@ -370,3 +370,68 @@ fn a_command_during_a_read_back_waits_for_it_and_the_flash_it_reads_stays() {
     run_ms(&mut twin, 1);
     assert_eq!(twin.flash_len(), 1, "then the start: a new recording");
 }
+
+#[test]
+fn a_running_turn_moves_the_body_on_the_floor_along_its_heading() {
+    // 10 Hz for 1.5 s, then a 60° gyro turn: the path and the heading a
+    // tracker sees, against what the firmware's gyro integral says.
+    let mut twin = turn(4, false, 60);
+    twin.keep_pose_log();
+    let start = twin.body_pose().heading_deg - twin.yaw_estimate_deg();
+    for _ in 0..12 {
+        run_ms(&mut twin, 50);
+        // The tracker's heading is the gyro's, up to its noise and the
+        // bias the at-rest average left.
+        let pose = twin.body_pose();
+        let gyro = twin.yaw_estimate_deg() + start;
+        assert!(
+            (pose.heading_deg - gyro).abs() < 2.0,
+            "{} vs {gyro}",
+            pose.heading_deg
+        );
+    }
+    let poses = twin.take_pose_log();
+    assert_eq!(poses.len(), 600);
+    let turned = poses[599].heading_deg - poses[0].heading_deg;
+    assert!(turned > 30.0, "turned {turned}°");
+    // Speed along the path is the stride times the leg frequency (0.32 m/s),
+    // whatever the heading: 0.6 s covers 19 cm of path, to within the
+    // body's swing about the centre of mass.
+    let path: f64 = poses
+        .windows(2)
+        .map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y))
+        .sum();
+    assert!((path - 0.192).abs() < 0.02, "path {path} m");
+    // It runs where it heads.
+    let late = &poses[500..];
+    let (a, b) = (late[0], late[late.len() - 1]);
+    let course = (b.y - a.y).atan2(b.x - a.x).to_degrees();
+    assert!(
+        (course - b.heading_deg).abs() < 5.0,
+        "running at {course}°, heading {}°",
+        b.heading_deg
+    );
+}
+
+#[test]
+fn in_the_air_the_tails_impulse_moves_the_body_but_not_the_centre_of_mass() {
+    let mut twin = flick_and_turn(3, true);
+    let before = twin.body_pose();
+    let centre = twin.position();
+    // Full effort the other way: the tail swings through its range.
+    twin.handle(
+        &SetTailQueue(vec![
+            TailSegment::idle(0),
+            tail_segment(TailKind::Constant, -130.0, 300, [0; 3]),
+        ])
+        .payload(),
+    );
+    run_ms(&mut twin, 300);
+    let after = twin.body_pose();
+    assert_eq!(twin.position(), centre, "nothing pushes the centre of mass");
+    let moved = (after.x - before.x).hypot(after.y - before.y);
+    // The body's offset from the centre of mass is m_t/M of the tail's lever
+    // (kinematics::positions_and_velocities): swinging the tail by ~250°
+    // moves it by millimetres, not zero.
+    assert!(moved > 1e-3 && moved < 0.02, "body moved {moved} m");
+}
