@@ -8,8 +8,19 @@
 //! as `c + k · r(t − t₀ − τ)`, with `t₀` the command's onset found in the
 //! telemetry. `c` takes the rate the robot had when let go, `k` what the
 //! model gets wrong about the motor's strength; the lag `τ` is found by a
-//! search on a 0.1 ms grid refined by a parabola. One trial gives one
-//! estimate; a battery's mean and its t interval are the measurement.
+//! search on a 0.1 ms grid refined by a parabola.
+//!
+//! The telemetry dates the command only to its sample interval (6.7 ms at
+//! 150 Hz): it began somewhere in `[t_{i−1}, t_i − 1 ms]`, while the rate's
+//! rise dates the torque to a fraction of a millisecond. So each flick
+//! bounds the lag, `torque − latest ≤ lag ≤ torque − earliest`, and a
+//! battery's lag lies in every flick's bounds: [`battery_lag`] intersects
+//! them. Where the command's phase within the sample interval varies from
+//! flick to flick (a real link's timing does) the intersection closes in;
+//! where it does not (the twin's link in virtual time is exact) it stays a
+//! sample interval wide, and says so. The mean of the per-flick estimates
+//! from the interval's middle would be biased by that fixed phase, and its
+//! t interval blind to it.
 
 use rig_model::{Ground, Inputs, RobotParams, Simulator, State};
 
@@ -19,9 +30,12 @@ const MODEL_STEP_S: f64 = 1e-5;
 const RESPONSE_DT_S: f64 = 1e-4;
 /// The fit uses samples from this long before the onset…, s.
 const BEFORE_S: f64 = 0.02;
-/// …to this long after it, s: the rise, before the motor's speed limit
-/// flattens the rate and the lag's mark on it fades.
-const AFTER_S: f64 = 0.06;
+/// …to this long after the torque starts, s: the first of the rise, where
+/// the response is the current-limited torque's and the lag shows; later
+/// the motor's speed limit (which the battery moves and the model cannot
+/// know) shapes the rate, and a free gain trades lag against it. The torque's
+/// start is found first with the window to [`MAX_LAG_S`] past the onset.
+const RISE_S: f64 = 0.025;
 /// Lags searched, s.
 const MAX_LAG_S: f64 = 0.03;
 
@@ -36,6 +50,9 @@ pub struct LagFit {
     pub offset_deg_s: f64,
     /// RMS residual of the fit, °/s.
     pub rms_deg_s: f64,
+    /// The lag's standard error from the fit (least squares: 2σ² over the
+    /// sum of squares' curvature in the lag), s.
+    pub lag_sd_s: f64,
 }
 
 /// The model's yaw rate (°/s) every [`RESPONSE_DT_S`] after full negative
@@ -97,10 +114,22 @@ pub fn fit_lag(
     onset: f64,
     response: &[f64],
 ) -> Result<LagFit, String> {
+    let first = fit_in(times, rate, onset, response, onset + MAX_LAG_S + RISE_S)?;
+    fit_in(times, rate, onset, response, onset + first.lag_s + RISE_S)
+}
+
+/// The lag search over the samples from `onset − BEFORE_S` to `until`.
+fn fit_in(
+    times: &[f64],
+    rate: &[f64],
+    onset: f64,
+    response: &[f64],
+    until: f64,
+) -> Result<LagFit, String> {
     let window: Vec<(f64, f64)> = times
         .iter()
         .zip(rate)
-        .filter(|(t, _)| **t >= onset - BEFORE_S && **t <= onset + AFTER_S)
+        .filter(|(t, _)| **t >= onset - BEFORE_S && **t <= until)
         .map(|(t, r)| (*t, *r))
         .collect();
     if window.len() < 6 {
@@ -131,22 +160,66 @@ pub fn fit_lag(
     if !sses[i].is_finite() {
         return Err("the yaw rate does not follow the model's response at any lag".into());
     }
+    // A best lag at either end of the search is no minimum: the rate does
+    // not look like the response there.
+    if i == 0 || i == steps {
+        return Err(format!(
+            "the best lag is at the end of the search ({:.1} ms): the yaw rate does not rise as the model's does",
+            i as f64 * RESPONSE_DT_S * 1e3
+        ));
+    }
     // A parabola through the best grid point and its neighbours.
     let mut lag = i as f64 * RESPONSE_DT_S;
+    let mut curvature = f64::NAN;
     if i > 0 && i < steps {
         let (a, b, c) = (sses[i - 1], sses[i], sses[i + 1]);
-        let curvature = a - 2.0 * b + c;
-        if curvature > 0.0 {
-            lag += 0.5 * (a - c) / curvature * RESPONSE_DT_S;
+        let bend = a - 2.0 * b + c;
+        if bend > 0.0 {
+            lag += 0.5 * (a - c) / bend * RESPONSE_DT_S;
+            curvature = bend / (RESPONSE_DT_S * RESPONSE_DT_S);
         }
     }
     let (offset, gain, sse) = sse_at(lag).ok_or("no lag fits")?;
+    let dof = (y.len() as f64 - 3.0).max(1.0);
     Ok(LagFit {
         lag_s: lag,
         gain,
         offset_deg_s: offset,
         rms_deg_s: (sse / y.len() as f64).sqrt(),
+        lag_sd_s: (2.0 * sse / dof / curvature).sqrt(),
     })
+}
+
+/// How far a flick's bounds are widened past the command's sample interval:
+/// three of the fit's standard errors, and the response's 0.1 ms grid.
+pub fn fit_margin(fit: &LagFit) -> f64 {
+    let sd = if fit.lag_sd_s.is_finite() {
+        fit.lag_sd_s
+    } else {
+        RESPONSE_DT_S
+    };
+    3.0 * sd + RESPONSE_DT_S
+}
+
+/// A battery's lag: the intersection of its flicks' bounds `(low, high)`
+/// (each already widened by its [`fit_margin`]), as `(middle, low, high)`,
+/// s. `Err` when the bounds do not overlap: the flicks disagree about the
+/// lag beyond their resolution (a lag that varies, or a model that does not
+/// fit).
+pub fn battery_lag(bounds: &[(f64, f64)]) -> Result<(f64, f64, f64), String> {
+    if bounds.is_empty() {
+        return Err("no flick gave a lag".into());
+    }
+    let low = bounds.iter().map(|b| b.0).fold(f64::NEG_INFINITY, f64::max);
+    let high = bounds.iter().map(|b| b.1).fold(f64::INFINITY, f64::min);
+    if low > high {
+        return Err(format!(
+            "the flicks' bounds do not overlap ({:.2} ms above {:.2} ms)",
+            low * 1e3,
+            high * 1e3
+        ));
+    }
+    Ok((0.5 * (low + high), low, high))
 }
 
 #[cfg(test)]
@@ -176,6 +249,16 @@ mod tests {
             assert!((fit.lag_s - lag).abs() < 2e-4, "{lag}: {fit:?}");
             assert!((fit.gain - 0.9).abs() < 0.01 && (fit.offset_deg_s - 3.0).abs() < 0.5);
         }
+    }
+
+    #[test]
+    fn bounds_intersect_to_the_lag_and_disagreeing_ones_are_refused() {
+        let (mid, low, high) =
+            battery_lag(&[(0.002, 0.007), (0.004, 0.009), (0.0045, 0.0065)]).unwrap();
+        assert!((low - 0.0045).abs() < 1e-12 && (high - 0.0065).abs() < 1e-12);
+        assert!((mid - 0.0055).abs() < 1e-12);
+        assert!(battery_lag(&[(0.001, 0.002), (0.005, 0.006)]).is_err());
+        assert!(battery_lag(&[]).is_err());
     }
 
     #[test]

@@ -47,6 +47,13 @@ const CONTROL_PERIOD_S: f64 = 1e-3;
 /// that it had not yet. So it started somewhere in `[t_{i−1}, t_i − 1 ms]`,
 /// and the middle of that is the estimate with no bias.
 fn onset(times: &[f64], command: &[f64], threshold: f64) -> Option<f64> {
+    onset_bracket(times, command, threshold).map(|(a, b)| 0.5 * (a + b))
+}
+
+/// The earliest and latest the command can have started, as [`onset`]
+/// reasons: `[t_{i−1}, t_i − 1 ms]` (one control tick before the first
+/// sample when that shows it already).
+fn onset_bracket(times: &[f64], command: &[f64], threshold: f64) -> Option<(f64, f64)> {
     let past = |v: f64| {
         if threshold < 0.0 {
             v <= threshold
@@ -57,28 +64,38 @@ fn onset(times: &[f64], command: &[f64], threshold: f64) -> Option<f64> {
     let i =
         (0..command.len().saturating_sub(1)).find(|&i| past(command[i]) && past(command[i + 1]))?;
     if i == 0 {
-        return Some(times[0] - CONTROL_PERIOD_S);
+        let t = times[0] - CONTROL_PERIOD_S;
+        return Some((t, t));
     }
-    Some(0.5 * (times[i - 1] + times[i] - CONTROL_PERIOD_S))
+    Some((times[i - 1], times[i] - CONTROL_PERIOD_S))
 }
 
-/// The lag of a free-fall flick that started at `start` (`crate::lag`), s;
-/// `None` when the telemetry has no yaw rate or the fit fails.
+/// The lag of a free-fall flick that started at `start` (`crate::lag`):
+/// the fitted lag from `start`, and the earliest and latest it can be given
+/// where in its sample interval the command began, s. `None` when the
+/// telemetry has no yaw rate or the fit fails.
 fn flick_lag(
     layout: &Layout,
     samples: &[Sample],
     times: &[f64],
     tail: &[f64],
+    command: &[f64],
     start: f64,
     params: &RobotParams,
-) -> Option<f64> {
+) -> Option<(f64, f64, f64)> {
     let rate = series(layout, samples, "gyroZ").ok()?;
     // The encoder reads φ − θ = −ψ.
     let psi = -at(times, tail, start)?.to_radians();
     let response = crate::lag::free_fall_response(params, psi, 0.15);
-    crate::lag::fit_lag(times, &rate, start, &response)
-        .ok()
-        .map(|f| f.lag_s)
+    let fit = crate::lag::fit_lag(times, &rate, start, &response).ok()?;
+    let torque = start + fit.lag_s;
+    let margin = crate::lag::fit_margin(&fit);
+    let (earliest, latest) = onset_bracket(times, command, -50.0)?;
+    Some((
+        fit.lag_s,
+        torque - latest - margin,
+        torque - earliest + margin,
+    ))
 }
 
 /// When a gyro turn of `command` degrees got where: the first time it came
@@ -165,9 +182,12 @@ impl Evaluator for PaperTrials {
                     // In the air nothing but the tail moves the body: the
                     // rate's rise dates the torque (IV-A's lag).
                     if trial.airborne
-                        && let Some(lag) = flick_lag(layout, samples, &times, &tail, start, params)
+                        && let Some((lag, low, high)) =
+                            flick_lag(layout, samples, &times, &tail, &command, start, params)
                     {
                         extra.push(("lag_ms".into(), lag * 1e3));
+                        extra.push(("lag_low_ms".into(), low * 1e3));
+                        extra.push(("lag_high_ms".into(), high * 1e3));
                     }
                     return Ok(TrialResult {
                         value: turned / w,

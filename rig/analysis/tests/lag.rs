@@ -1,11 +1,13 @@
 //! The motor-lag estimate against the twin's truth (issue 16, item 4): a
 //! free-fall battery of 10 flicks per seed, on twins whose command lag is
-//! 5 ms (IV-A's) and 12 ms; the 95 % interval of the mean estimate must
-//! contain the true lag in at least 9 of 10 seeds at each. With a correct
-//! interval the chance of 2 or more misses in 10 is 8.6 %; an estimator off
-//! by a sample period, or an interval too narrow, misses far more often.
+//! 5 ms (IV-A's) and 12 ms; the battery's bounds (`lag::battery_lag`) must
+//! contain the true lag in at least 9 of 10 seeds at each. (The first
+//! estimate, the mean of the per-flick lags from the middle of each
+//! command's sample interval with its t interval, said 2.0 ± 0.1 ms for a
+//! 5 ms lag in every seed: the twin's link puts the command at the same
+//! phase of the sampling every time, so the middle was always 2.8 ms late.)
 
-use rig_analysis::stats::mean_interval;
+use rig_analysis::lag::battery_lag;
 use rig_analysis::trials::PaperTrials;
 use rig_campaign::load_station;
 use rig_campaign::plan::{ProtocolSpec, parse_campaign};
@@ -41,22 +43,24 @@ fn coverage(lag_s: f64) -> (usize, Vec<(f64, f64, f64)>) {
     let mut intervals = Vec::new();
     for seed in 0..10 {
         let results = simulate_trials(&station, &planned, 100 + seed, &PaperTrials).unwrap();
-        let lags: Vec<f64> = results
+        // A flick whose rate does not rise as the model's (its best lag at
+        // the end of the search) gives no bounds, and is left out.
+        let bounds: Vec<(f64, f64)> = results
             .iter()
-            .map(|r| {
-                r.as_ref()
-                    .unwrap()
-                    .extra
-                    .iter()
-                    .find(|e| e.0 == "lag_ms")
-                    .unwrap()
-                    .1
+            .filter_map(|r| {
+                let extra = &r.as_ref().unwrap().extra;
+                let get = |k: &str| Some(extra.iter().find(|e| e.0 == k)?.1 * 1e-3);
+                Some((get("lag_low_ms")?, get("lag_high_ms")?))
             })
             .collect();
-        let i = mean_interval(&lags).unwrap();
-        let truth = lag_s * 1e3;
-        covered += usize::from(i.low <= truth && truth <= i.high);
-        intervals.push((i.value, i.low, i.high));
+        assert!(
+            bounds.len() >= 8,
+            "seed {seed}: {} of 10 flicks gave a lag",
+            bounds.len()
+        );
+        let (mid, low, high) = battery_lag(&bounds).unwrap();
+        covered += usize::from(low <= lag_s && lag_s <= high);
+        intervals.push((mid * 1e3, low * 1e3, high * 1e3));
     }
     (covered, intervals)
 }

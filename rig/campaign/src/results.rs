@@ -101,16 +101,24 @@ pub fn extra_meaning(name: &str) -> &'static str {
         "peak_time_s" => "time from the command until the heading's peak",
         "turned_deg" => "the heading change the turn made",
         "lag_ms" => {
-            "delay from the tail command to torque, fitted to the free-fall yaw rate's rise"
+            "delay from the tail command (the middle of its sample interval) to torque, fitted to the free-fall yaw rate's rise"
+        }
+        "lag_low_ms" => {
+            "the least the lag can be: torque less the latest the command can have started"
+        }
+        "lag_high_ms" => {
+            "the most the lag can be: torque less the earliest the command can have started"
         }
         "method" => "how a turn-path trial turned: legs, tail-open-loop or tail-closed-loop",
-        "turn_deg" => "the heading change from before the turn to the end of the trial (turn path)",
+        "turn_deg" => {
+            "the heading change from before the turn to the end of the run after it (turn path)"
+        }
         "heading_error_deg" => "the turn less its target (turn path)",
         "radius_cm" => "radius of the circle fitted to the path over 10-90 % of the turn",
         "radius_body_lengths" => "that radius in body lengths",
         "speed_before_m_s" => "path speed over the 0.2 s before the turn command",
         "speed_during_m_s" => "path speed over 10-90 % of the turn",
-        "speed_after_m_s" => "path speed over the trial's last 0.2 s",
+        "speed_after_m_s" => "path speed over the last 0.2 s of the run after the turn",
         "slowdown_pct" => "how much slower the turn ran than before it, % of the speed before",
         "path_length_m" => "length of the tracked path over the whole trial",
         "body_lengths_per_s" => "speed before the turn in body lengths per second",

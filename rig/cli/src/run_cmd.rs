@@ -363,6 +363,9 @@ fn print_summary(dir: &Path) -> Result<()> {
         if let Some(c) = s.command_deg {
             condition.push(format!("{c}°"));
         }
+        if !s.method.is_empty() {
+            condition.push(s.method.clone());
+        }
         let turns = s.kind == "closed-loop-battery";
         t.row(vec![
             s.protocol.clone(),

@@ -91,7 +91,18 @@ impl Lab {
         match (name, num) {
             ("open_loop_mean", Some(hz)) => or_none(self.open.at(hz).and_then(mean_interval)),
             ("free_fall_mean", _) => or_none(mean_interval(&self.free_fall)),
-            ("free_fall_lag", _) => or_none(mean_interval(&self.lags)),
+            // The flicks' bounds intersected (lag.rs), in ms; the one-sided
+            // limits are the same ends (bounds, not a distribution).
+            ("free_fall_lag", _) => match rig_analysis::lag::battery_lag(&self.lags) {
+                Ok((mid, low, high)) => Evidence::Estimate {
+                    value: mid * 1e3,
+                    low: low * 1e3,
+                    high: high * 1e3,
+                    lower: low * 1e3,
+                    upper: high * 1e3,
+                },
+                Err(_) => Evidence::None,
+            },
             ("closed_loop_rms", Some(c)) => {
                 let errors: Vec<f64> = self.turns_at(c).iter().map(|t| t.error).collect();
                 or_none(rms_interval(&errors))

@@ -139,8 +139,8 @@ pub(crate) struct Lab {
     pub(crate) robot_file: Option<std::path::PathBuf>,
     /// What calibrated the robot file, from its `[calibration]` table.
     pub(crate) calibration_note: Option<String>,
-    /// The free-fall flicks' fitted motor lags, ms.
-    pub(crate) lags: Vec<f64>,
+    /// Each free-fall flick's bounds on the motor lag, s.
+    pub(crate) lags: Vec<(f64, f64)>,
     /// The turn-path trials.
     pub(crate) paths: Vec<crate::paths::PathTrial>,
     /// The first track of each way of turning, for the paths figure.
@@ -319,7 +319,12 @@ impl Lab {
         let lags = journal
             .trials_of("free-fall")
             .iter()
-            .filter_map(|t| t.extra.get("lag_ms").copied())
+            .filter_map(|t| {
+                Some((
+                    t.extra.get("lag_low_ms")? * 1e-3,
+                    t.extra.get("lag_high_ms")? * 1e-3,
+                ))
+            })
             .collect();
         Lab {
             lags,

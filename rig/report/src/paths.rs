@@ -177,7 +177,7 @@ pub(crate) fn section(lab: &Lab, out: &mut Out) {
         out.blocks.push(Block::Figure(
             "fig14-turn-paths.svg".into(),
             svg,
-            "Fig. 14: the first trial of each way of turning, from a common start and heading; arrows every 50 ms at the body's heading, their length the speed (1 cm per 0.1 m/s).".into(),
+            "Fig. 14: the first trial of each way of turning, from a common start and heading; arrows every 50 ms at the body's heading, their length the speed over the 50 ms around them (the key arrow is 0.3 m/s).".into(),
         ));
     }
     if let Some((method, track)) = lab
@@ -287,6 +287,8 @@ pub(crate) fn paths_svg(tracks: &[(String, Vec<TrackFrame>)], title: &str) -> St
         w + legend,
         escape(title)
     );
+    // Arrows: 0.3 m/s is 8 % of the plot's extent.
+    let cm_per_m_s = 0.08 * (x1 - x0).max(y1 - y0) / 0.3;
     // A scale bar: 5 cm, or 1 cm on a close-up.
     let bar = if (x1 - x0).max(y1 - y0) < 15.0 {
         1.0
@@ -303,6 +305,19 @@ pub(crate) fn paths_svg(tracks: &[(String, Vec<TrackFrame>)], title: &str) -> St
         px(x0 + pad * 0.3) + bar * scale + 6.0,
         h - 8.0
     );
+    // The key arrow: 0.3 m/s.
+    let key_x = px(x0 + pad * 0.3) + bar * scale + 60.0;
+    let _ = write!(
+        svg,
+        r#"<line x1="{key_x:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="black" stroke-width="1"/><circle cx="{:.1}" cy="{:.1}" r="1.5"/><text x="{:.1}" y="{:.1}">0.3 m/s</text>"#,
+        h - 12.0,
+        key_x + 0.3 * cm_per_m_s * scale,
+        h - 12.0,
+        key_x + 0.3 * cm_per_m_s * scale,
+        h - 12.0,
+        key_x + 0.3 * cm_per_m_s * scale + 6.0,
+        h - 8.0
+    );
     for (k, (method, points)) in shaped.iter().enumerate() {
         let colour = COLOURS[k % COLOURS.len()];
         let line: Vec<String> = points
@@ -314,17 +329,21 @@ pub(crate) fn paths_svg(tracks: &[(String, Vec<TrackFrame>)], title: &str) -> St
             r#"<polyline fill="none" stroke="{colour}" stroke-width="1.5" points="{}"/>"#,
             line.join(" ")
         );
-        // Arrows every 50 ms: speed from the frames either side.
+        // Arrows every 50 ms: speed over the 50 ms around each (a camera's
+        // noise over one frame's few millimetres would shake it).
         let mut next = points[0].0;
-        for i in 1..points.len() - 1 {
-            let p = points[i];
+        for (i, p) in points.iter().enumerate() {
             if p.0 < next || !p.3.is_finite() {
                 continue;
             }
+            let a = points[..i].iter().rev().find(|q| p.0 - q.0 >= 0.025);
+            let b = points[i..].iter().find(|q| q.0 - p.0 >= 0.025);
+            let (Some(a), Some(b)) = (a, b) else {
+                continue;
+            };
             next = p.0 + 0.05;
-            let (a, b) = (points[i - 1], points[i + 1]);
             let speed = ((b.1 - a.1).hypot(b.2 - a.2) / 100.0) / (b.0 - a.0);
-            let length = speed * 10.0; // cm per m/s: 1 cm per 0.1 m/s
+            let length = speed * cm_per_m_s;
             let (s, c) = p.3.to_radians().sin_cos();
             let (ex, ey) = (p.1 + c * length, p.2 + s * length);
             let _ = write!(
@@ -380,8 +399,8 @@ mod tests {
             "t",
         );
         assert_eq!(svg.matches("<polyline").count(), 2);
-        // 0.5 s of path: an arrow every 50 ms, less the ends.
-        assert!(svg.matches("<circle").count() >= 16, "{svg}");
+        // 0.5 s of path: an arrow every 50 ms, less the ends, and the key's.
+        assert!(svg.matches("<circle").count() >= 9, "{svg}");
         assert!(svg.contains("&lt;b&gt;") && !svg.contains("<b>"));
     }
 }

@@ -193,11 +193,15 @@ pub(crate) fn free_fall(lab: &Lab, out: &mut Out) {
             d.n, d.mean, d.sd, d.ci95, lab.model.as_ref().map_or("–".into(), |m| format!("{:.1} °/s", m.free_fall)),
             lab.paper_value("free-fall-measured"), lab.paper_value("free-fall-model")
         )));
-        if let Some(i) = rig_analysis::stats::mean_interval(&lab.lags) {
-            out.blocks.push(Block::Para(format!(
-                "Motor lag, fitted to each flick's yaw-rate rise against the model's free-fall response: {:.2} ms (95 % CI {:.2} to {:.2}, {} flicks); the paper assumes {} ms to explain its free-fall gap. The twin's own lag is set from that number (a calibration), so this checks the estimate, not the paper.",
-                i.value, i.low, i.high, lab.lags.len(), lab.paper_value("free-fall-lag")
-            )));
+        match rig_analysis::lag::battery_lag(&lab.lags) {
+            Ok((mid, low, high)) => out.blocks.push(Block::Para(format!(
+                "Motor lag: every flick's yaw-rate rise, fitted to the model's free-fall response, dates the torque; the telemetry dates the command only to its sample interval, so each flick bounds the lag, and all {} flicks together put it between {:.2} and {:.2} ms (middle {:.2} ms). The paper assumes {} ms to explain its free-fall gap; the twin's own lag is set from that number (a calibration), so this checks the estimate, not the paper.",
+                lab.lags.len(), low * 1e3, high * 1e3, mid * 1e3, lab.paper_value("free-fall-lag")
+            ))),
+            Err(why) if !lab.lags.is_empty() => out.blocks.push(Block::Para(format!(
+                "Motor lag: no single lag fits every flick: {why}."
+            ))),
+            Err(_) => {}
         }
     }
 }
