@@ -47,13 +47,28 @@ const CONTROL_PERIOD_S: f64 = 1e-3;
 /// that it had not yet. So it started somewhere in `[t_{i−1}, t_i − 1 ms]`,
 /// and the middle of that is the estimate with no bias.
 fn onset(times: &[f64], command: &[f64], threshold: f64) -> Option<f64> {
-    onset_bracket(times, command, threshold).map(|(a, b)| 0.5 * (a + b))
+    let i = onset_index(command, threshold)?;
+    if i == 0 {
+        return Some(times[0] - CONTROL_PERIOD_S);
+    }
+    Some(0.5 * (times[i - 1] + times[i] - CONTROL_PERIOD_S))
 }
 
 /// The earliest and latest the command can have started, as [`onset`]
 /// reasons: `[t_{i−1}, t_i − 1 ms]` (one control tick before the first
 /// sample when that shows it already).
 fn onset_bracket(times: &[f64], command: &[f64], threshold: f64) -> Option<(f64, f64)> {
+    let i = onset_index(command, threshold)?;
+    if i == 0 {
+        let t = times[0] - CONTROL_PERIOD_S;
+        return Some((t, t));
+    }
+    Some((times[i - 1], times[i] - CONTROL_PERIOD_S))
+}
+
+/// The first sample from which the command holds past `threshold` (two in a
+/// row: one is not a held effort).
+fn onset_index(command: &[f64], threshold: f64) -> Option<usize> {
     let past = |v: f64| {
         if threshold < 0.0 {
             v <= threshold
@@ -61,13 +76,7 @@ fn onset_bracket(times: &[f64], command: &[f64], threshold: f64) -> Option<(f64,
             v >= threshold
         }
     };
-    let i =
-        (0..command.len().saturating_sub(1)).find(|&i| past(command[i]) && past(command[i + 1]))?;
-    if i == 0 {
-        let t = times[0] - CONTROL_PERIOD_S;
-        return Some((t, t));
-    }
-    Some((times[i - 1], times[i] - CONTROL_PERIOD_S))
+    (0..command.len().saturating_sub(1)).find(|&i| past(command[i]) && past(command[i + 1]))
 }
 
 /// The lag of a free-fall flick that started at `start` (`crate::lag`):

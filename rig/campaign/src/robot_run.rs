@@ -209,6 +209,9 @@ fn describe_trial(trial: &RobotTrial, total: usize) -> String {
     if let Some(c) = trial.condition.command_deg {
         parts.push(format!("{c}°"));
     }
+    if let Some(m) = trial.condition.method {
+        parts.push(m.name().to_string());
+    }
     parts.join(", ")
 }
 
@@ -220,6 +223,15 @@ pub(crate) async fn run_battery(
 ) -> Result<ProtocolResult, RunError> {
     let total = battery.trials.len();
     let kind = battery.kind.name();
+    if battery.kind == crate::protocols::batteries::BatteryKind::TurnPath
+        && cx.station.tracker.is_none()
+    {
+        return Err(RunError::Station(format!(
+            "station {} ({}) has no [tracker], which a turn-path protocol needs: add one (kind = \"files\" with the exports' folder, docs/tracker-format.md)",
+            cx.station.name,
+            cx.station.source.display()
+        )));
+    }
     cx.observer.protocol_started(&battery.name, kind, total);
     let (mut ran, mut retried) = (0, 0);
     for trial in &battery.trials {

@@ -277,18 +277,7 @@ impl Battery {
             BatteryKind::ClosedLoop => {
                 not_for("actuation_s", raw.actuation_s.as_ref().map(Spanned::span))?;
                 let control = seconds(check, &key("control_s"), &raw.control_s, 0.33, 5.0)?;
-                let f = match &raw.leg_hz {
-                    None => 10.0,
-                    Some(v) if v.get_ref().len() == 1 => {
-                        leg_frequencies(check, &key("leg_hz"), &raw.leg_hz, &[])?[0]
-                    }
-                    Some(v) => {
-                        return Err(check.invalid(
-                            v.span(),
-                            format!("{} takes one leg frequency, e.g. [10]", key("leg_hz")),
-                        ));
-                    }
-                };
+                let f = one_leg_frequency(check, &key("leg_hz"), &raw.leg_hz)?;
                 let commands = match &raw.commands_deg {
                     None => vec![30.0, 60.0, 90.0],
                     Some(v) => {
@@ -354,18 +343,7 @@ impl Battery {
                 }
             }
             BatteryKind::TurnPath => {
-                let f = match &raw.leg_hz {
-                    None => 10.0,
-                    Some(v) if v.get_ref().len() == 1 => {
-                        leg_frequencies(check, &key("leg_hz"), &raw.leg_hz, &[])?[0]
-                    }
-                    Some(v) => {
-                        return Err(check.invalid(
-                            v.span(),
-                            format!("{} takes one leg frequency, e.g. [10]", key("leg_hz")),
-                        ));
-                    }
-                };
+                let f = one_leg_frequency(check, &key("leg_hz"), &raw.leg_hz)?;
                 if f < 1.0 {
                     let span = raw.leg_hz.as_ref().map_or(0..0, |v| v.span());
                     return Err(check.invalid(
@@ -473,6 +451,22 @@ impl Battery {
             ttest,
             max_rms_error_deg,
         })
+    }
+}
+
+/// The one leg frequency a turning battery runs at (10 Hz unless given).
+fn one_leg_frequency(
+    check: &Checker,
+    key: &str,
+    raw: &Option<Spanned<Vec<f64>>>,
+) -> Result<f64, FixtureError> {
+    match raw {
+        None => Ok(10.0),
+        Some(v) if v.get_ref().len() == 1 => Ok(leg_frequencies(check, key, raw, &[])?[0]),
+        Some(v) => Err(check.invalid(
+            v.span(),
+            format!("{key} takes one leg frequency, e.g. [10]"),
+        )),
     }
 }
 
