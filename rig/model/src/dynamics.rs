@@ -77,6 +77,14 @@ pub struct Ground {
     /// all) when it is slow. The emulator's twin uses this; the model's
     /// predictions keep eq. 11.
     pub slip_speed: f64,
+    /// Yaw rate the legs' differential drive turns the body at when
+    /// nothing else acts on it, rad/s (0 with both sides at one frequency);
+    /// only feet that slide (`slip_speed > 0`) carry it. The feet's
+    /// friction opposes their slip over the ground, so with the legs
+    /// steering it drags the body towards this rate rather than towards
+    /// rest: `M_f = −μ N r · u / √(u² + v²)`, `u = (θ̇ − legs_yaw_rate) r`.
+    /// See [`Ground::legs_yaw_rate`] for where the rate comes from.
+    pub legs_yaw_rate: f64,
 }
 
 impl Ground {
@@ -85,6 +93,7 @@ impl Ground {
         mu_kinetic: 0.0,
         mu_static: 0.0,
         slip_speed: 0.0,
+        legs_yaw_rate: 0.0,
     };
 
     /// One effective coefficient for sticking and sliding alike, as the
@@ -94,6 +103,7 @@ impl Ground {
             mu_kinetic: mu,
             mu_static: mu,
             slip_speed: 0.0,
+            legs_yaw_rate: 0.0,
         }
     }
 
@@ -104,6 +114,34 @@ impl Ground {
             mu_kinetic: mu,
             mu_static: mu,
             slip_speed: slip_speed.max(0.0),
+            legs_yaw_rate: 0.0,
+        }
+    }
+
+    /// The same feet with the two sides' legs driving them at `left` and
+    /// `right` m/s (skid steering, paper I and II-A), on a body of
+    /// `params`' size.
+    ///
+    /// Where the rate comes from: lump each side's feet at the body's
+    /// corners, (±b, ±a) from the centre of mass, the friction radius
+    /// `r = √(a² + b²)` of eq. 11. Turning at `θ̇` slides a foot sideways
+    /// at `θ̇ b` and fore and aft at `θ̇ a`, while the legs push each side's
+    /// feet back at its own speed, so a side's feet slip fore and aft
+    /// by `±((right − left)/2 − θ̇ a)` more than on a straight run. While
+    /// the slip is slow beside the stride's own slip `v`, every foot's
+    /// friction is that slip times `μ N / v` (the linear end of the
+    /// formula above), and the moments about the centre of mass sum to
+    /// `(μ N / v) · (a (right − left)/2 − θ̇ r²)`. It vanishes at
+    /// `θ̇ = (right − left) a / (2 r²)`: the kinematic rate of a
+    /// differential drive, `(right − left) / 2a`, cut by `(a / r)²` for the
+    /// fore and aft feet scrubbing sideways. A long, narrow body turns
+    /// on its legs far slower than its kinematics say.
+    pub fn legs_yaw_rate(self, params: &RobotParams, left: f64, right: f64) -> Self {
+        let a = params.body_half_width;
+        let r = params.friction_radius();
+        Ground {
+            legs_yaw_rate: (right - left) * a / (2.0 * r * r),
+            ..self
         }
     }
 
@@ -364,7 +402,7 @@ impl Simulator {
     fn friction_moment(&self, body: BodyContact, theta_dot: f64, ground: &Ground) -> f64 {
         let limit = ground.mu_kinetic * self.normal_moment_arm;
         if ground.feet_sliding() {
-            let sideways = theta_dot * self.params.friction_radius();
+            let sideways = (theta_dot - ground.legs_yaw_rate) * self.params.friction_radius();
             return -limit * sideways / sideways.hypot(ground.slip_speed);
         }
         match body {

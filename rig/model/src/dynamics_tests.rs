@@ -356,6 +356,38 @@ fn sliding_feet_have_no_stiction() {
 }
 
 #[test]
+fn legs_steering_turns_the_body_at_the_scrubbed_kinematic_rate() {
+    // Right side 0.4 m/s, left 0.2 m/s: a differential drive of half-width
+    // a turns at (0.4 − 0.2) / 2a kinematically; the fore and aft feet's
+    // sideways scrub leaves (a / r)² of it.
+    let p = robot();
+    let (left, right) = (0.2, 0.4);
+    let ground = Ground::sliding_feet(0.1, 0.1).legs_yaw_rate(&p, left, right);
+    let a = p.body_half_width;
+    let r = p.friction_radius();
+    let kinematic = (right - left) / (2.0 * a);
+    let expected = kinematic * (a / r).powi(2);
+    assert!((ground.legs_yaw_rate - expected).abs() < 1e-12);
+    assert!(
+        expected < 0.2 * kinematic,
+        "a 10 x 3.7 cm body scrubs most of it"
+    );
+    let mut sim = Simulator::new(p, State::at_rest(&p, 0.0, 0.0), DEFAULT_STEP);
+    sim.run_for(2.0, &Inputs::default(), &ground);
+    let rate = sim.state().theta_dot;
+    assert!(
+        (rate - expected).abs() / expected < 1e-3,
+        "{rate} vs {expected}"
+    );
+    // Equal sides: no turn, the ground of a straight run exactly.
+    let straight = Ground::sliding_feet(0.1, 0.1).legs_yaw_rate(&p, 0.3, 0.3);
+    assert_eq!(straight, Ground::sliding_feet(0.1, 0.1));
+    // The left side faster turns the other way, as fast.
+    let mirrored = Ground::sliding_feet(0.1, 0.1).legs_yaw_rate(&p, right, left);
+    assert_eq!(mirrored.legs_yaw_rate, -ground.legs_yaw_rate);
+}
+
+#[test]
 fn a_self_locking_worm_holds_the_tail_at_zero_effort() {
     let mut p = robot();
     p.back_drivable = false;
