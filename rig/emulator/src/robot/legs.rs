@@ -1,19 +1,19 @@
 //! The legs as the firmware runs them: the move queue and the closed-loop
 //! thrust command set each side's leg frequency (left and right are
 //! separate loops, as in the firmware), which the leg motors follow with a
-//! lag; the body runs at their mean; the legged steering loop holds the heading (or turns at a set rate)
-//! with a yaw moment the legs can only push so hard.
+//! lag; the body runs at their mean. The legged steering loop holds the
+//! heading (or turns at a set rate) by differential drive: it slows one
+//! side and speeds up the other, and the ground turns the body
+//! (`rig_model::Ground::legs_yaw_rate`).
 //!
-//! Units of the twin's steering loop: moment = (kp·e − kd·ė)·10⁻⁵ N·m, e the
-//! heading error in degrees and ė the yaw rate in °/s, capped by what the
-//! legs can do (a fraction of eq. 13's limit).
+//! Units of the twin's steering loop: output = kp·e − kd·(ė − ṙ) thrust
+//! counts, e the heading error in degrees, ė the yaw rate and ṙ the
+//! reference's rate in °/s; the output is added to the right side's set
+//! point and taken from the left's (positive yaw turns left), at most as
+//! much as stops the slower side: legs run forward only.
 
 use rig_wire::commands::{MoveKind, MoveSegment, PidGains, SetThrustClosedLoop};
 use std::collections::VecDeque;
-
-/// Share of the legs' theoretical moment (eq. 13) the steering loop gets
-/// from differential drive while running straight.
-pub const STEERING_SHARE: f64 = 0.3;
 
 #[derive(Debug, Clone, Copy)]
 struct Running {
@@ -31,14 +31,16 @@ pub struct Legs {
     thrust: [Option<(f64, u32)>; 2],
     /// Mean leg frequency of the two sides, Hz: what the body runs at.
     pub frequency: f64,
-    /// Leg frequency each side's motor has reached, Hz (left, right).
+    /// Leg frequency each side's motor has reached, Hz (left, right),
+    /// steering included.
     pub sides: [f64; 2],
     setpoint: f64,
     side_setpoints: [f64; 2],
     steering_gains: PidGains,
     heading_ref: Option<f64>,
-    /// Steering moment last applied, N·m.
-    pub steering_moment: f64,
+    /// Steering output last applied, thrust counts (right side up, left
+    /// side down).
+    pub steering_output: f64,
     /// Heading error last seen by the steering loop, degrees.
     pub steering_error: f64,
 }
@@ -107,18 +109,10 @@ impl Legs {
         self.setpoint
     }
 
-    /// One millisecond: advance the queue, follow the set point with time
-    /// constant `lag_s`, and return the steering moment given the firmware's
-    /// yaw estimate (deg), its rate (°/s), and the most the legs can push
-    /// (N·m).
-    pub fn tick(
-        &mut self,
-        per_hz: f64,
-        lag_s: f64,
-        yaw_deg: f64,
-        rate_deg_s: f64,
-        max_moment: f64,
-    ) -> f64 {
+    /// One millisecond: advance the queue, steer by the firmware's yaw
+    /// estimate (deg) and its rate (°/s), and follow the steered set points
+    /// with time constant `lag_s`.
+    pub fn tick(&mut self, per_hz: f64, lag_s: f64, yaw_deg: f64, rate_deg_s: f64) {
         if self.running.is_none()
             && let Some(segment) = self.queue.pop_front()
         {
@@ -159,12 +153,8 @@ impl Legs {
             }
             self.set_sides(hz);
         }
-        let follow = (1e-3 / lag_s).min(1.0);
-        for (f, target) in self.sides.iter_mut().zip(self.side_setpoints) {
-            *f += (target - *f) * follow;
-        }
-        self.frequency = 0.5 * (self.sides[0] + self.sides[1]);
-        self.steering_moment = match steering {
+        let [left, right] = self.side_setpoints;
+        self.steering_output = match steering {
             None => {
                 self.heading_ref = None;
                 self.steering_error = 0.0;
@@ -175,17 +165,23 @@ impl Legs {
                 *reference += rate * 1e-3;
                 self.steering_error = *reference - yaw_deg;
                 let g = self.steering_gains;
-                let m = (f64::from(g.kp) * self.steering_error
-                    - f64::from(g.kd) * (rate_deg_s - rate))
-                    * 1e-5;
+                let out =
+                    f64::from(g.kp) * self.steering_error - f64::from(g.kd) * (rate_deg_s - rate);
                 if self.frequency < 0.5 {
                     0.0
                 } else {
-                    m.clamp(-max_moment, max_moment)
+                    // Neither side is driven backwards.
+                    out.clamp(-right * per_hz, left * per_hz)
                 }
             }
         };
-        self.steering_moment
+        let steer_hz = self.steering_output / per_hz;
+        let targets = [left - steer_hz, right + steer_hz];
+        let follow = (1e-3 / lag_s).min(1.0);
+        for (f, target) in self.sides.iter_mut().zip(targets) {
+            *f += (target - *f) * follow;
+        }
+        self.frequency = 0.5 * (self.sides[0] + self.sides[1]);
     }
 }
 
@@ -210,16 +206,16 @@ mod tests {
         let mut legs = Legs::default();
         legs.push(&[run(10.0, 100, false)]);
         for _ in 0..100 {
-            legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+            legs.tick(100.0, 0.02, 0.0, 0.0);
         }
         assert!((legs.frequency - 10.0).abs() < 0.1, "{}", legs.frequency);
-        legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+        legs.tick(100.0, 0.02, 0.0, 0.0);
         assert_eq!(legs.setpoint(), 0.0);
         assert!(!legs.busy());
     }
 
     #[test]
-    fn steering_pushes_back_towards_the_heading_within_its_limit() {
+    fn steering_speeds_up_one_side_and_slows_the_other_within_its_limit() {
         let mut legs = Legs::default();
         legs.set_steering_gains(PidGains {
             kp: 50,
@@ -227,16 +223,23 @@ mod tests {
         });
         legs.push(&[run(10.0, 1000, true)]);
         for _ in 0..200 {
-            legs.tick(100.0, 0.02, 0.0, 0.0, 1e-3);
+            legs.tick(100.0, 0.02, 0.0, 0.0);
         }
-        // Heading held at 0; the body drifted to +2°: push negative.
-        let m = legs.tick(100.0, 0.02, 2.0, 0.0, 1e-3);
-        assert!(
-            (m + 1e-3).abs() < 1e-12,
-            "50 x -2 x 1e-5 = -1e-3, at the cap: {m}"
-        );
-        let m = legs.tick(100.0, 0.02, 0.5, 0.0, 1e-3);
-        assert!((m + 2.5e-4).abs() < 1e-12, "{m}");
+        // Heading held at 0; the body drifted to +2°: turn right, the left
+        // side faster by 50 x 2 = 100 counts = 1 Hz.
+        legs.tick(100.0, 0.02, 2.0, 0.0);
+        assert_eq!(legs.steering_output, -100.0);
+        for _ in 0..200 {
+            legs.tick(100.0, 0.02, 2.0, 0.0);
+        }
+        assert!((legs.sides[0] - 11.0).abs() < 1e-3, "{:?}", legs.sides);
+        assert!((legs.sides[1] - 9.0).abs() < 1e-3, "{:?}", legs.sides);
+        assert!((legs.frequency - 10.0).abs() < 1e-3, "the mean runs on");
+        // 90° off: at most the whole 10 Hz, which stops the right side.
+        legs.tick(100.0, 0.02, 90.0, 0.0);
+        assert_eq!(legs.steering_output, -1000.0);
+        legs.tick(100.0, 0.02, -90.0, 0.0);
+        assert_eq!(legs.steering_output, 1000.0);
     }
 
     #[test]
@@ -253,10 +256,10 @@ mod tests {
             },
             100.0,
         );
-        legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+        legs.tick(100.0, 0.02, 0.0, 0.0);
         assert_eq!(legs.side_setpoints(), [8.0, 2.0]);
         for _ in 0..200 {
-            legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+            legs.tick(100.0, 0.02, 0.0, 0.0);
         }
         assert_eq!(
             legs.side_setpoints(),
@@ -268,7 +271,7 @@ mod tests {
         seg.input_right = 900;
         legs.push(&[seg]);
         for _ in 0..100 {
-            legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+            legs.tick(100.0, 0.02, 0.0, 0.0);
         }
         assert_eq!(legs.side_setpoints(), [3.0, 9.0]);
         assert!(
@@ -283,7 +286,7 @@ mod tests {
     fn flush_clears_the_queue() {
         let mut legs = Legs::default();
         legs.push(&[run(10.0, 1000, false), run(5.0, 1000, false)]);
-        legs.tick(100.0, 0.02, 0.0, 0.0, 1.0);
+        legs.tick(100.0, 0.02, 0.0, 0.0);
         let mut flush = run(0.0, 0, false);
         flush.kind = MoveKind::QueueFlush;
         legs.push(&[flush]);

@@ -11,7 +11,7 @@ mod physics;
 mod tail;
 
 pub use ground::{Flexure, GroundModel, STANDING_HZ};
-pub use legs::{Legs, STEERING_SHARE};
+pub use legs::Legs;
 pub use physics::{DeadTime, TwinPhysics};
 pub use tail::{DEADBAND_DEG, EncoderLimits, TailController};
 
@@ -511,18 +511,14 @@ impl RobotTwin {
             self.draw_trial();
         }
 
-        let p = self.config.params;
         let mu = self.config.physics.ground.mu(self.legs.frequency) * self.trial_factor;
-        let weight = p.total_mass() * GRAVITY;
-        let leg_limit = mu * weight * p.body_half_width * STEERING_SHARE;
         let rate_estimate =
             (f64::from(self.gyro_counts) - self.gyro_offset) / GYRO_COUNTS_PER_DEG_S;
-        let steering = self.legs.tick(
+        self.legs.tick(
             self.config.thrust_counts_per_hz,
             self.config.physics.leg_lag_s,
             self.yaw_estimate_deg,
             rate_estimate,
-            leg_limit,
         );
         self.commanded_effort = self.tail.tick(self.encoder_deg, self.yaw_estimate_deg);
         self.applied_effort = self.dead_time.pass(self.commanded_effort);
@@ -543,7 +539,7 @@ impl RobotTwin {
         } else {
             self.config.physics.ground.draw_gait_moment(&mut self.rng)
         };
-        self.step_physics(effort, steering + gait, mu, airborne, standing);
+        self.step_physics(effort, gait, mu, airborne, standing);
         self.read_sensors();
         self.record();
         if self.pose_log.is_some() {
@@ -570,7 +566,9 @@ impl RobotTwin {
             Ground::FREE_FALL
         } else {
             let g = &self.config.physics.ground;
+            let [left, right] = self.legs.sides.map(|f| f * self.config.physics.stride_m);
             Ground::sliding_feet(mu, g.slip_speed(self.legs.frequency))
+                .legs_yaw_rate(&p, left, right)
         };
         for _ in 0..substeps {
             let s = *self.sim.state();
@@ -704,7 +702,7 @@ impl RobotTwin {
         set("bemfL", f_l * 50.0);
         set("bemfR", f_r * 50.0);
         set("steerIn", self.legs.steering_error);
-        set("steerOut", self.legs.steering_moment * 1e5);
+        set("steerOut", self.legs.steering_output);
         set("Vbatt", 3.7 * self.battery);
         set("motorCountL", self.leg_cycles_sides[0].floor());
         set("motorCountR", self.leg_cycles_sides[1].floor());

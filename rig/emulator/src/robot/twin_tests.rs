@@ -435,3 +435,64 @@ fn in_the_air_the_tails_impulse_moves_the_body_but_not_the_centre_of_mass() {
     // moves it by millimetres, not zero.
     assert!(moved > 1e-3 && moved < 0.02, "body moved {moved} m");
 }
+
+#[test]
+fn the_legs_turn_the_body_by_differential_drive_no_faster_than_its_scrub_allows() {
+    // V-C's legged turn: 10 Hz with the steering loop on, its heading
+    // reference ramped 90° at 360 °/s (faster than the legs can follow),
+    // then held. Flat out the steering stops one side and runs the other at
+    // 20 Hz; the body can then turn no faster than the kinematic rate of
+    // that differential drive cut by (a / r)² (rig_model's
+    // Ground::legs_yaw_rate), and a loop held at its limit gets close
+    // (seen: 107 against 119 °/s; a capped moment turned it at 30 °/s, bare
+    // kinematics would allow 1000).
+    use rig_wire::commands::{MoveKind, MoveSegment, SetMoveQueue, SetSteeringGains};
+    let c = config();
+    let (stride, a, r) = (
+        c.physics.stride_m,
+        c.params.body_half_width,
+        c.params.friction_radius(),
+    );
+    let limit = (20.0 * stride) * a / (2.0 * r * r);
+    let run = |ms, rate: f64| MoveSegment {
+        input_left: 1000,
+        input_right: 1000,
+        duration_ms: ms,
+        kind: MoveKind::Constant,
+        params: [0; 3],
+        steering_type: 1,
+        steering_rate: (rate * 14.375).round() as i16,
+    };
+    let mut twin = RobotTwin::new(c);
+    twin.handle(
+        &SetSteeringGains {
+            gains: PidGains {
+                kp: 50,
+                ki: 0,
+                kd: 8,
+                kaw: 0,
+                kff: 0,
+            },
+            mode: 1,
+        }
+        .payload(),
+    );
+    twin.handle(&SetMoveQueue(vec![run(1000, 0.0), run(250, 360.0), run(3000, 0.0)]).payload());
+    run_ms(&mut twin, 1000);
+    let start = twin.physics().theta;
+    let mut fastest: f64 = 0.0;
+    for _ in 0..3000 {
+        twin.tick();
+        fastest = fastest.max(twin.physics().theta_dot);
+    }
+    let turned = (twin.physics().theta - start).to_degrees();
+    assert!((turned - 90.0).abs() < 5.0, "turned {turned}°");
+    assert!(
+        fastest <= limit * 1.02 && fastest >= 0.8 * limit,
+        "fastest {:.1} °/s against the limit {:.1} °/s",
+        fastest.to_degrees(),
+        limit.to_degrees()
+    );
+    // The mean of the sides, and so the running speed, stays at 10 Hz.
+    assert!((twin.leg_frequency() - 10.0).abs() < 0.2);
+}
