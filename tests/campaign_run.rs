@@ -75,8 +75,9 @@ fn the_paper_campaign_gives_results_of_the_papers_size() {
     let trial = std::fs::read_to_string(dir.join("open-loop/trial-0000.csv")).unwrap();
     assert!(trial.lines().next().unwrap().contains(",gyro_z_deg_s,"));
     let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    // Slope bisections, free fall, open loop, closed loop, turn paths, steps.
-    assert_eq!(results.lines().count(), 1 + 24 + 10 + 80 + 30 + 30 + 10);
+    // Slope bisections, free fall, open loop, closed loop, turn paths, steps,
+    // the flat-out turn paths.
+    assert_eq!(results.lines().count(), 1 + 24 + 10 + 80 + 30 + 30 + 10 + 5);
     // Each turn-path trial keeps its track in the documented format.
     let track = std::fs::read_to_string(dir.join("turn-path/trial-0000-track.csv")).unwrap();
     assert!(track.starts_with("time_s,x_m,y_m,heading_deg,sync\n"));

@@ -109,8 +109,10 @@ fn flick_lag(
 
 /// When a gyro turn of `command` degrees got where: the first time it came
 /// within the deadband (`reach_time_s`), the first time it passed half the
-/// command (`half_time_s`), and the time of its largest turn inside the
-/// control window (`peak_time_s`), each from the actuation's start `start`,
+/// command (`half_time_s`), the time of its largest turn inside the
+/// control window (`peak_time_s`), and the first time from that peak on
+/// that it was inside the deadband (`done_time_s`: the overshoot
+/// corrected), each from the actuation's start `start`,
 /// interpolated between samples. A turn that never got there has no entry.
 fn turn_timing(
     times: &[f64],
@@ -148,8 +150,31 @@ fn turn_timing(
     if let Some(t) = first_past(command.abs() / 2.0) {
         out.push(("half_time_s".into(), t));
     }
-    if let Some(&(t, _)) = inside.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+    let peak = inside
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.1.total_cmp(&b.1.1));
+    if let Some((i, &(t, turned))) = peak {
         out.push(("peak_time_s".into(), t));
+        // Done (Fig. 16 d): back inside the deadband after the overshoot;
+        // a peak already inside it needs no correcting.
+        let (low, high) = (
+            command.abs() - GYRO_DEADBAND_DEG,
+            command.abs() + GYRO_DEADBAND_DEG,
+        );
+        if turned >= low {
+            let done = if turned <= high {
+                Some(t)
+            } else {
+                inside[i..].windows(2).find_map(|w| {
+                    let ((t0, y0), (t1, y1)) = (w[0], w[1]);
+                    (y1 <= high).then(|| t0 + (y0 - high) / (y0 - y1) * (t1 - t0))
+                })
+            };
+            if let Some(t) = done {
+                out.push(("done_time_s".into(), t));
+            }
+        }
     }
     out
 }
@@ -511,6 +536,50 @@ mod window_tests {
         }
         let r = PaperTrials.evaluate(&trial(), &layout, &late, &p).unwrap();
         assert_eq!(r.hit_stop, Some(false));
+    }
+
+    #[test]
+    fn a_turn_is_done_when_it_is_back_inside_the_deadband_after_its_peak() {
+        // 0 → 100° by 0.2 s, back to 90° by 0.3 s, sampled at 150 Hz from
+        // the command: the overshoot is corrected when it falls through
+        // 95°, at 0.25 s.
+        let times: Vec<f64> = (0..=50).map(|i| f64::from(i) / 150.0).collect();
+        let profile = |peak: f64| -> Vec<f64> {
+            times
+                .iter()
+                .map(|&t| {
+                    if t <= 0.2 {
+                        peak * t / 0.2
+                    } else {
+                        peak - (peak - 90.0) * ((t - 0.2) / 0.1).min(1.0)
+                    }
+                })
+                .collect()
+        };
+        let get = |yaw: &[f64], k: &str| {
+            turn_timing(&times, yaw, 0.0, 0.33, 0.0, 90.0)
+                .into_iter()
+                .find(|e| e.0 == k)
+                .map(|e| e.1)
+        };
+        let over = profile(100.0);
+        let peak = get(&over, "peak_time_s").unwrap();
+        assert!((peak - 0.2).abs() < 0.004, "{peak}");
+        let done = get(&over, "done_time_s").unwrap();
+        assert!((done - 0.25).abs() < 1e-9, "{done}");
+        // A peak inside the deadband needs no correcting: done at the peak.
+        let inside = profile(93.0);
+        assert_eq!(get(&inside, "done_time_s"), get(&inside, "peak_time_s"));
+        // A turn that never got within the deadband is never done.
+        let short: Vec<f64> = times.iter().map(|t| 80.0 * (t / 0.2).min(1.0)).collect();
+        assert_eq!(get(&short, "done_time_s"), None);
+        // Mirrored, a −90° turn times the same.
+        let mirrored: Vec<f64> = over.iter().map(|y| -y).collect();
+        let back = turn_timing(&times, &mirrored, 0.0, 0.33, 0.0, -90.0);
+        assert!(
+            back.iter()
+                .any(|e| e.0 == "done_time_s" && (e.1 - 0.25).abs() < 1e-9)
+        );
     }
 
     #[test]

@@ -99,6 +99,9 @@ pub fn extra_meaning(name: &str) -> &'static str {
         "reach_time_s" => "time from the command until the heading first reached it",
         "half_time_s" => "time from the command until the heading reached half of it",
         "peak_time_s" => "time from the command until the heading's peak",
+        "done_time_s" => {
+            "time from the command until the heading was back inside the deadband after its peak (the overshoot corrected)"
+        }
         "turned_deg" => "the heading change the turn made",
         "lag_ms" => {
             "delay from the tail command (the middle of its sample interval) to torque, fitted to the free-fall yaw rate's rise"

@@ -65,10 +65,21 @@ impl Lab {
     }
 
     /// One number of every turn-path trial of `method` (`*`: all of them).
+    /// A turn-path number over one way of turning's trials: `method` is a
+    /// method's name (`*` for all), optionally with `@HZ` for the trials
+    /// run at that leg frequency only.
     fn path_values(&self, method: &str, field: &str) -> Vec<f64> {
+        let (method, hz) = match method.split_once('@') {
+            Some((m, hz)) => match hz.parse::<f64>() {
+                Ok(hz) => (m, Some(hz)),
+                Err(_) => return Vec::new(),
+            },
+            None => (method, None),
+        };
         self.paths
             .iter()
             .filter(|t| method == "*" || t.method == method)
+            .filter(|t| hz.is_none_or(|hz| t.leg_hz.is_some_and(|f| (f - hz).abs() < 1e-9)))
             .filter_map(|t| t.get(field))
             .collect()
     }
@@ -142,6 +153,10 @@ impl Lab {
                 let times: Vec<f64> = self.turns_at(c).iter().filter_map(|t| t.peak_s).collect();
                 or_none(timing(&times))
             }
+            ("closed_loop_done_time", Some(c)) => {
+                let times: Vec<f64> = self.turns_at(c).iter().filter_map(|t| t.done_s).collect();
+                or_none(timing(&times))
+            }
             ("model_error", Some(hz)) => or_none(self.model_error(hz)),
             ("model_error_mean", _) => {
                 let running: Vec<Interval> = self
@@ -191,7 +206,7 @@ impl Lab {
                 &self.steps.iter().map(|s| s.1).collect::<Vec<_>>(),
             )),
             // turn_path@METHOD:FIELD, the mean of a turn-path number over
-            // one way of turning's trials.
+            // one way of turning's trials (METHOD@HZ: at one leg frequency).
             ("turn_path", _) => {
                 let Some((method, field)) = arg.split_once(':') else {
                     return Evidence::None;

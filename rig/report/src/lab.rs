@@ -26,6 +26,8 @@ pub(crate) struct Turn {
     pub(crate) reach_s: Option<f64>,
     pub(crate) half_s: Option<f64>,
     pub(crate) peak_s: Option<f64>,
+    /// When it was back inside the deadband after its peak, s.
+    pub(crate) done_s: Option<f64>,
 }
 
 /// Trials of one kind, grouped by condition in order of first appearance.
@@ -280,6 +282,7 @@ impl Lab {
                 reach_s: e.extra.get("reach_time_s").copied(),
                 half_s: e.extra.get("half_time_s").copied(),
                 peak_s: e.extra.get("peak_time_s").copied(),
+                done_s: e.extra.get("done_time_s").copied(),
             })
             .collect();
         let planned = planned_of_campaign(dir);

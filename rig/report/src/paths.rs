@@ -21,6 +21,8 @@ const MAX_TRACK_BYTES: u64 = 64 << 20;
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct PathTrial {
     pub(crate) method: String,
+    /// The leg frequency it ran at, Hz.
+    pub(crate) leg_hz: Option<f64>,
     /// The turn time, s (the trial's result).
     pub(crate) turn_time_s: f64,
     pub(crate) extra: BTreeMap<String, f64>,
@@ -37,18 +39,22 @@ impl PathTrial {
 }
 
 /// The turn-path trials of the run, and the first trial's track of each
-/// method (aligned), in the order the methods first appear.
+/// method (aligned) at the first leg frequency the run turned at, in the
+/// order the methods first appear.
 pub(crate) fn gather(
     dir: &Path,
     journal: &Journal,
 ) -> (Vec<PathTrial>, Vec<(String, Vec<TrackFrame>)>) {
     let mut trials = Vec::new();
     let mut tracks: Vec<(String, Vec<TrackFrame>)> = Vec::new();
+    let mut first_hz = None;
     for t in journal.trials_of("turn-path") {
         let Some(method) = t.method.clone() else {
             continue;
         };
-        if !tracks.iter().any(|(m, _)| *m == method)
+        let first_hz = *first_hz.get_or_insert(t.leg_hz);
+        if t.leg_hz == first_hz
+            && !tracks.iter().any(|(m, _)| *m == method)
             && let Some(file) = &t.track_file
             && let Some(track) = read_track(&dir.join(file))
         {
@@ -56,6 +62,7 @@ pub(crate) fn gather(
         }
         trials.push(PathTrial {
             method,
+            leg_hz: t.leg_hz,
             turn_time_s: t.result.unwrap_or(f64::NAN),
             extra: t.extra.clone(),
         });
@@ -97,20 +104,31 @@ pub(crate) fn section(lab: &Lab, out: &mut Out) {
     out.blocks.push(Block::Para(
         "Each way of turning 90° from a straight run, measured on the tracked path: the turn time from 10 % to 90 % of the heading change, the radius of the circle fitted to the path over that stretch, the path speed before (0.2 s before the command), during (the 10–90 % stretch) and the slowdown between them, the heading error at the end. Means with their 95 % intervals (Student's t) over the trials.".into(),
     ));
-    let mut methods: Vec<&str> = Vec::new();
+    // One row per way of turning at each leg frequency, in run order.
+    let mut groups: Vec<(&str, Option<f64>)> = Vec::new();
     for t in &lab.paths {
-        if !methods.contains(&t.method.as_str()) {
-            methods.push(&t.method);
+        if !groups.contains(&(t.method.as_str(), t.leg_hz)) {
+            groups.push((&t.method, t.leg_hz));
         }
     }
+    let several_hz = groups.iter().any(|g| g.1 != groups[0].1);
+    let label = |method: &str, hz: Option<f64>| match hz {
+        Some(hz) if several_hz => format!("{method} at {} Hz", f(hz, 1)),
+        _ => method.to_string(),
+    };
     let mut head = vec!["method".to_string(), "n".to_string()];
     head.extend(FIELDS.iter().map(|(_, h, _)| h.to_string()));
     let mut rows = Vec::new();
     let mut data = Vec::new();
-    for m in &methods {
-        let of: Vec<&PathTrial> = lab.paths.iter().filter(|t| t.method == *m).collect();
-        let mut row = vec![m.to_string(), of.len().to_string()];
-        let mut kept = vec![m.to_string(), of.len().to_string()];
+    for &(m, hz) in &groups {
+        let of: Vec<&PathTrial> = lab
+            .paths
+            .iter()
+            .filter(|t| t.method == m && t.leg_hz == hz)
+            .collect();
+        let name = label(m, hz);
+        let mut row = vec![name.clone(), of.len().to_string()];
+        let mut kept = vec![name, of.len().to_string()];
         for (field, _, decimals) in FIELDS {
             let values: Vec<f64> = of.iter().filter_map(|t| t.get(field)).collect();
             match mean_interval(&values) {
@@ -155,18 +173,40 @@ pub(crate) fn section(lab: &Lab, out: &mut Out) {
         "turn-paths.csv".into(),
         crate::doc::csv(&columns, &csv_rows),
     ));
-    let speeds: Vec<f64> = lab
-        .paths
+    let mut frequencies: Vec<Option<f64>> = Vec::new();
+    for g in &groups {
+        if !frequencies.contains(&g.1) {
+            frequencies.push(g.1);
+        }
+    }
+    let length = lab.params.map(|p| 2.0 * p.body_half_length);
+    let speeds: Vec<String> = frequencies
         .iter()
-        .filter_map(|t| t.get("speed_before_m_s"))
+        .filter_map(|&hz| {
+            let speeds: Vec<f64> = lab
+                .paths
+                .iter()
+                .filter(|t| t.leg_hz == hz)
+                .filter_map(|t| t.get("speed_before_m_s"))
+                .collect();
+            (!speeds.is_empty()).then(|| {
+                let d = describe(&speeds);
+                format!(
+                    "{} m/s{}{}",
+                    f(d.mean, 3),
+                    length.map_or(String::new(), |l| format!(
+                        " ({} body lengths per second)",
+                        f(d.mean / l, 2)
+                    )),
+                    hz.map_or(String::new(), |hz| format!(" at {} Hz", f(hz, 1))),
+                )
+            })
+        })
         .collect();
     if !speeds.is_empty() {
-        let d = describe(&speeds);
-        let length = lab.params.map(|p| 2.0 * p.body_half_length);
         out.blocks.push(Block::Para(format!(
-            "Running speed before the turns: {} m/s{} (the paper: 3.2 body lengths per second in the abstract, {} m/s in Table II).",
-            f(d.mean, 3),
-            length.map_or(String::new(), |l| format!(", {} body lengths per second", f(d.mean / l, 2))),
+            "Running speed before the turns: {} (the paper: 3.2 body lengths per second in the abstract, {} m/s in Table II).",
+            speeds.join("; "),
             lab.paper_value("table2-taylroach-speed"),
         )));
     }

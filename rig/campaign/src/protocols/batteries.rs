@@ -397,9 +397,11 @@ impl Battery {
                 let control = seconds(check, &key("control_s"), &raw.control_s, 0.33, 5.0)?;
                 let actuation = seconds(check, &key("actuation_s"), &raw.actuation_s, 0.2, 2.0)?;
                 let after = seconds(check, &key("after_s"), &raw.after_s, 1.0, 30.0)?;
-                // The legs turn for longer: the paper's legged turn took
-                // about three times the tail's 1/3 s (V-C); three times that
-                // again leaves room for legs slower than the paper's.
+                // The legs turn for longer. First chosen from V-C (the
+                // legged turn about three times the tail's 1/3 s); the
+                // twin's legs, steering flat out by differential drive,
+                // finish 90° in about 1 s, and their 10–90 % time moves by
+                // 0.4 % between 3 and 5 s of run (fixtures/paper.toml).
                 let legs_after =
                     seconds(check, &key("legs_after_s"), &raw.legs_after_s, 3.0, 30.0)?;
                 let rate = raw.legs_rate_deg_s.as_ref().map_or(Ok(360.0), |v| {
