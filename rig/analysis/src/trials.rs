@@ -382,6 +382,7 @@ impl Evaluator for PaperTrials {
                 "turn_start_s".to_string(),
                 m.turn_span_s.0 - to_track(command_at),
             ),
+            ("command_s".to_string(), to_track(command_at)),
         ];
         if m.radius_m.is_finite() {
             extra.push(("radius_cm".to_string(), m.radius_m * 100.0));

@@ -126,6 +126,7 @@ pub fn extra_meaning(name: &str) -> &'static str {
         "path_length_m" => "length of the tracked path over the whole trial",
         "body_lengths_per_s" => "speed before the turn in body lengths per second",
         "turn_start_s" => "time from the turn command until the heading reached 10 % of the turn",
+        "command_s" => "when the turn was commanded, on the track's clock (from its sync mark)",
         "steady_state_error_deg" => "the tail's distance from its set point once settled",
         _ => "a number the trial's evaluation gave, its unit last in its name",
     }

@@ -38,9 +38,13 @@ impl PathTrial {
     }
 }
 
+/// How much of the straight run before the command the paths figure shows,
+/// s.
+const SHOWN_BEFORE_COMMAND_S: f64 = 0.5;
+
 /// The turn-path trials of the run, and the first trial's track of each
-/// method (aligned) at the first leg frequency the run turned at, in the
-/// order the methods first appear.
+/// method (aligned, from half a second before its command) at the first leg
+/// frequency the run turned at, in the order the methods first appear.
 pub(crate) fn gather(
     dir: &Path,
     journal: &Journal,
@@ -58,7 +62,15 @@ pub(crate) fn gather(
             && let Some(file) = &t.track_file
             && let Some(track) = read_track(&dir.join(file))
         {
-            tracks.push((method.clone(), track));
+            // The figure starts on the straight run just before the
+            // command: the track's first frames can be the robot standing
+            // while its tail was parked, its heading still swinging.
+            let from = t
+                .extra
+                .get("command_s")
+                .map_or(f64::NEG_INFINITY, |c| c - SHOWN_BEFORE_COMMAND_S);
+            let shown: Vec<TrackFrame> = track.into_iter().filter(|f| f.t >= from).collect();
+            tracks.push((method.clone(), shown));
         }
         trials.push(PathTrial {
             method,
@@ -217,7 +229,7 @@ pub(crate) fn section(lab: &Lab, out: &mut Out) {
         out.blocks.push(Block::Figure(
             "fig14-turn-paths.svg".into(),
             svg,
-            "Fig. 14: the first trial of each way of turning, from a common start and heading; arrows every 50 ms at the body's heading, their length the speed over the 50 ms around them (the key arrow is 0.3 m/s).".into(),
+            "Fig. 14: the first trial of each way of turning, from 0.5 s before its command, moved to a common start and heading; arrows every 50 ms at the body's heading, their length the speed over the 50 ms around them (the key arrow is 0.3 m/s).".into(),
         ));
     }
     if let Some((method, track)) = lab
