@@ -17,6 +17,9 @@ pub const PAPER: &str = include_str!("../../../fixtures/paper.toml");
 pub enum Role {
     /// Used to fit the robot file (`rig calibrate`): shown, never counted.
     Calibration,
+    /// A robot file value was set from it directly (the motor's lag, the
+    /// stride): shown, never counted, and no target for `rig calibrate`.
+    Setting,
     /// Held out: what the twin predicts.
     Prediction,
 }
@@ -264,9 +267,21 @@ mod tests {
             "turn-radius",
             "fig13-stop-hits",
             "ttest-3.3-8.3",
+            "fig15-no-slowdown",
+            "fig16-done",
+            "table2-taylroach-speed",
         ] {
             assert!(c.iter().any(|x| x.id == id), "{id}");
         }
+        // Every published number is measured by some protocol, the ones
+        // the twin is set from included.
+        let unmeasured: Vec<&str> = c
+            .iter()
+            .filter(|c| c.measure == "none")
+            .map(|c| c.id.as_str())
+            .collect();
+        assert!(unmeasured.is_empty(), "not measured: {unmeasured:?}");
+        assert!(c.iter().any(|c| c.role == Role::Setting));
         let mut ids: Vec<&str> = c.iter().map(|c| c.id.as_str()).collect();
         ids.sort();
         ids.dedup();

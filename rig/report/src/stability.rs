@@ -77,6 +77,7 @@ pub fn write_stability(
                 c.id.clone(),
                 match c.role {
                     Role::Calibration => "calibration".into(),
+                    Role::Setting => "setting".into(),
                     Role::Prediction => format!("{:?}", c.kind).to_lowercase(),
                 },
                 n[0].to_string(),

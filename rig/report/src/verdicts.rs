@@ -203,7 +203,7 @@ pub(crate) fn blocks(lab: &Lab, judged: &[Judged]) -> (Vec<Block>, String) {
     let model = select(Role::Prediction, Kind::Model);
     let calibration: Vec<&Judged> = judged
         .iter()
-        .filter(|j| j.claim.role == Role::Calibration)
+        .filter(|j| j.claim.role != Role::Prediction)
         .collect();
     let mut blocks = vec![
         Block::Heading(2, "The paper against this run".into()),
