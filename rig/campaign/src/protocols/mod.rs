@@ -15,8 +15,9 @@ use rig_wire::{Layout, Sample};
 use std::time::Duration;
 use toml::Spanned;
 
-/// Highest leg frequency the robot's legs can be driven at, Hz.
-pub const MAX_LEG_HZ: f64 = 15.0;
+/// Highest leg frequency the robot's legs can be driven at, Hz: the twin's
+/// leg motors' top.
+pub const MAX_LEG_HZ: f64 = rig_emulator::robot::LEG_TOP_HZ;
 /// Gyro control's encoder limits (the firmware cuts the tail outside them).
 pub const GYRO_LIMITS_DEG: (f64, f64) = (-115.0, 130.0);
 /// Gyro control's deadband, degrees (paper V-B: no torque within 5° of the

@@ -10,10 +10,16 @@
 //! counts, e the heading error in degrees, ė the yaw rate and ṙ the
 //! reference's rate in °/s; the output is added to the right side's set
 //! point and taken from the left's (positive yaw turns left), at most as
-//! much as stops the slower side: legs run forward only.
+//! much as stops the slower side or runs the faster at the motors' top
+//! ([`LEG_TOP_HZ`]): legs run forward only.
 
 use rig_wire::commands::{MoveKind, MoveSegment, PidGains, SetThrustClosedLoop};
 use std::collections::VecDeque;
+
+/// The fastest the leg motors run, Hz: steering speeds a side up no further
+/// (the protocols refuse leg frequencies above it,
+/// `rig_campaign::protocols::MAX_LEG_HZ`).
+pub const LEG_TOP_HZ: f64 = 15.0;
 
 #[derive(Debug, Clone, Copy)]
 struct Running {
@@ -167,11 +173,13 @@ impl Legs {
                 let g = self.steering_gains;
                 let out =
                     f64::from(g.kp) * self.steering_error - f64::from(g.kd) * (rate_deg_s - rate);
-                if self.frequency < 0.5 {
+                // Neither side is driven backwards or past the motors' top.
+                let low = (left - LEG_TOP_HZ).max(-right) * per_hz;
+                let high = left.min(LEG_TOP_HZ - right) * per_hz;
+                if self.frequency < 0.5 || low > high {
                     0.0
                 } else {
-                    // Neither side is driven backwards.
-                    out.clamp(-right * per_hz, left * per_hz)
+                    out.clamp(low, high)
                 }
             }
         };
@@ -235,11 +243,34 @@ mod tests {
         assert!((legs.sides[0] - 11.0).abs() < 1e-3, "{:?}", legs.sides);
         assert!((legs.sides[1] - 9.0).abs() < 1e-3, "{:?}", legs.sides);
         assert!((legs.frequency - 10.0).abs() < 1e-3, "the mean runs on");
-        // 90° off: at most the whole 10 Hz, which stops the right side.
+        // 90° off: at most 5 Hz, which runs the left side at the motors'
+        // top.
         legs.tick(100.0, 0.02, 90.0, 0.0);
-        assert_eq!(legs.steering_output, -1000.0);
+        assert_eq!(legs.steering_output, -500.0);
         legs.tick(100.0, 0.02, -90.0, 0.0);
-        assert_eq!(legs.steering_output, 1000.0);
+        assert_eq!(legs.steering_output, 500.0);
+        // Slow running: stopping the slower side is the limit.
+        let mut slow = Legs::default();
+        slow.set_steering_gains(legs.steering_gains);
+        slow.push(&[run(4.0, 1000, true)]);
+        for _ in 0..200 {
+            slow.tick(100.0, 0.02, 0.0, 0.0);
+        }
+        slow.tick(100.0, 0.02, -90.0, 0.0);
+        assert_eq!(slow.steering_output, 400.0);
+        // Set points a client sent outside 0..top (one side backwards, both
+        // past the top) steer within what is left, or not at all; no panic.
+        for (l, r) in [(-300, 800), (2000, 2000), (-3000, -3000)] {
+            let mut odd = Legs::default();
+            odd.set_steering_gains(legs.steering_gains);
+            let mut segment = run(0.0, 1000, true);
+            (segment.input_left, segment.input_right) = (l, r);
+            odd.push(&[segment]);
+            for _ in 0..100 {
+                odd.tick(100.0, 0.02, 5.0, 0.0);
+            }
+            assert!(odd.steering_output.is_finite());
+        }
     }
 
     #[test]

@@ -11,7 +11,7 @@ mod physics;
 mod tail;
 
 pub use ground::{Flexure, GroundModel, STANDING_HZ};
-pub use legs::Legs;
+pub use legs::{LEG_TOP_HZ, Legs};
 pub use physics::{DeadTime, TwinPhysics};
 pub use tail::{DEADBAND_DEG, EncoderLimits, TailController};
 
