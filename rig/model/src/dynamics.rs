@@ -136,6 +136,15 @@ impl Ground {
     /// differential drive, `(right − left) / 2a`, cut by `(a / r)²` for the
     /// fore and aft feet scrubbing sideways. A long, narrow body turns
     /// on its legs far slower than its kinematics say.
+    ///
+    /// Assumed: friction the same in every direction of slip (the stride's
+    /// own slip is fore and aft, so a steering slip along it meets a little
+    /// less than this), and the feet at the corners, as eq. 11's friction
+    /// radius has them; three feet a side at −b, 0 and +b would give
+    /// `a² / (a² + ⅔ b²)` instead, about 40 % more for this body. The rate
+    /// is where the formula's moment vanishes whatever the slip, so a
+    /// differential past the linear range (flat out at 10 Hz it equals `v`)
+    /// changes how fast the body gets there, not where.
     pub fn legs_yaw_rate(self, params: &RobotParams, left: f64, right: f64) -> Self {
         let a = params.body_half_width;
         let r = params.friction_radius();
