@@ -56,8 +56,8 @@ fn each_way_of_turning_is_measured_and_its_exported_track_reads_back_the_same() 
         let radius = t.extra.get("radius_cm").copied();
         let before = t.extra["speed_before_m_s"];
         // At 10 Hz the twin runs 0.32 m/s (stride 3.2 cm); every way of
-        // turning turns left; a finite radius. (The twin's legs turn far
-        // slower than the paper's: see the closing note of issue 16.)
+        // turning turns left; a finite radius. (The legs' turn is the
+        // slowest, limited by their differential drive's top.)
         assert!((before - 0.32).abs() < 0.03, "{method}: {before} m/s");
         let least = if method == "legs" { 10.0 } else { 30.0 };
         assert!(turned > least, "{method}: turned {turned}°");

@@ -122,8 +122,8 @@ fn targets_of_claims(path: &Path, only: &[String]) -> Result<Vec<Target>> {
         .iter()
         .filter(|c| c.role == rig_report::paper::Role::Calibration)
     {
-        // A claim the twin is set from directly (measure "none": the lag,
-        // the speed) is no target to fit.
+        // Only role = "calibration" claims are targets: the ones the twin
+        // is set from directly have role = "setting".
         if c.measure == "none" || (!only.is_empty() && !only.contains(&c.id)) {
             continue;
         }

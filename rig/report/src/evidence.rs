@@ -64,7 +64,6 @@ impl Lab {
         })
     }
 
-    /// One number of every turn-path trial of `method` (`*`: all of them).
     /// A turn-path number over one way of turning's trials: `method` is a
     /// method's name (`*` for all), optionally with `@HZ` for the trials
     /// run at that leg frequency only.

@@ -195,7 +195,7 @@ pub(crate) fn free_fall(lab: &Lab, out: &mut Out) {
         )));
         match rig_analysis::lag::battery_lag(&lab.lags) {
             Ok((mid, low, high)) => out.blocks.push(Block::Para(format!(
-                "Motor lag: every flick's yaw-rate rise, fitted to the model's free-fall response, dates the torque; the telemetry dates the command only to its sample interval, so each flick bounds the lag, and all {} flicks together put it between {:.2} and {:.2} ms (middle {:.2} ms). The paper assumes {} ms to explain its free-fall gap; the twin's own lag is set from that number (a calibration), so this checks the estimate, not the paper.",
+                "Motor lag: every flick's yaw-rate rise, fitted to the model's free-fall response, dates the torque; the telemetry dates the command only to its sample interval, so each flick bounds the lag, and all {} flicks together put it between {:.2} and {:.2} ms (middle {:.2} ms). The paper assumes {} ms to explain its free-fall gap; the twin's own lag is set from that number (a setting), so this checks the estimate, not the paper.",
                 lab.lags.len(), low * 1e3, high * 1e3, mid * 1e3, lab.paper_value("free-fall-lag")
             ))),
             Err(why) if !lab.lags.is_empty() => out.blocks.push(Block::Para(format!(
