@@ -400,8 +400,8 @@ impl Battery {
                 // The legs turn for longer. First chosen from V-C (the
                 // legged turn about three times the tail's 1/3 s); the
                 // twin's legs, steering flat out by differential drive,
-                // finish 90° in about 2 s, and their 10–90 % time moves by
-                // 0.7 % between 3 and 5 s of run (fixtures/paper.toml).
+                // finish 90° in about 1.5 s, and their 10–90 % time moves by
+                // 0.1 % between 3 and 5 s of run (fixtures/paper.toml).
                 let legs_after =
                     seconds(check, &key("legs_after_s"), &raw.legs_after_s, 3.0, 30.0)?;
                 let rate = raw.legs_rate_deg_s.as_ref().map_or(Ok(360.0), |v| {

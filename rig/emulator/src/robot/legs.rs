@@ -10,8 +10,9 @@
 //! counts, e the heading error in degrees, ė the yaw rate and ṙ the
 //! reference's rate in °/s; the output is added to the right side's set
 //! point and taken from the left's (positive yaw turns left), at most as
-//! much as stops the slower side or runs the faster at the motors' top
-//! ([`LEG_TOP_HZ`]): legs run forward only.
+//! much as stops the slower side (legs run forward only); each side
+//! saturates on its own at the motors' top ([`LEG_TOP_HZ`]), so at the top
+//! the steering turns by slowing one side alone.
 
 use rig_wire::commands::{MoveKind, MoveSegment, PidGains, SetThrustClosedLoop};
 use std::collections::VecDeque;
@@ -173,18 +174,25 @@ impl Legs {
                 let g = self.steering_gains;
                 let out =
                     f64::from(g.kp) * self.steering_error - f64::from(g.kd) * (rate_deg_s - rate);
-                // Neither side is driven backwards or past the motors' top.
-                let low = (left - LEG_TOP_HZ).max(-right) * per_hz;
-                let high = left.min(LEG_TOP_HZ - right) * per_hz;
-                if self.frequency < 0.5 || low > high {
+                if self.frequency < 0.5 {
                     0.0
                 } else {
-                    out.clamp(low, high)
+                    // No more than can stop a side: legs run forward only.
+                    out.clamp(-right.max(0.0) * per_hz, left.max(0.0) * per_hz)
                 }
             }
         };
+        // Each side saturates on its own at the motors' top, as a motor's
+        // drive does: at the top, steering turns by slowing one side alone.
         let steer_hz = self.steering_output / per_hz;
-        let targets = [left - steer_hz, right + steer_hz];
+        let side = |hz: f64, set: f64| {
+            if steering.is_some() {
+                hz.clamp(set.min(0.0), LEG_TOP_HZ.max(set))
+            } else {
+                hz
+            }
+        };
+        let targets = [side(left - steer_hz, left), side(right + steer_hz, right)];
         let follow = (1e-3 / lag_s).min(1.0);
         for (f, target) in self.sides.iter_mut().zip(targets) {
             *f += (target - *f) * follow;
@@ -243,12 +251,35 @@ mod tests {
         assert!((legs.sides[0] - 11.0).abs() < 1e-3, "{:?}", legs.sides);
         assert!((legs.sides[1] - 9.0).abs() < 1e-3, "{:?}", legs.sides);
         assert!((legs.frequency - 10.0).abs() < 1e-3, "the mean runs on");
-        // 90° off: at most 5 Hz, which runs the left side at the motors'
-        // top.
+        // 90° off: at most the whole 10 Hz, which stops the right side;
+        // the left saturates at the motors' top.
         legs.tick(100.0, 0.02, 90.0, 0.0);
-        assert_eq!(legs.steering_output, -500.0);
-        legs.tick(100.0, 0.02, -90.0, 0.0);
-        assert_eq!(legs.steering_output, 500.0);
+        assert_eq!(legs.steering_output, -1000.0);
+        for _ in 0..300 {
+            legs.tick(100.0, 0.02, 90.0, 0.0);
+        }
+        assert!(
+            (legs.sides[0] - LEG_TOP_HZ).abs() < 1e-3,
+            "{:?}",
+            legs.sides
+        );
+        assert!(legs.sides[1].abs() < 1e-3, "{:?}", legs.sides);
+        // At the top itself, steering slows one side alone.
+        let mut top = Legs::default();
+        top.set_steering_gains(legs.steering_gains);
+        top.push(&[run(LEG_TOP_HZ, 1000, true)]);
+        for _ in 0..300 {
+            top.tick(100.0, 0.02, 0.0, 0.0);
+        }
+        for _ in 0..300 {
+            top.tick(100.0, 0.02, 4.0, 0.0);
+        }
+        assert!((top.sides[0] - LEG_TOP_HZ).abs() < 1e-3, "{:?}", top.sides);
+        assert!(
+            (top.sides[1] - (LEG_TOP_HZ - 2.0)).abs() < 1e-3,
+            "{:?}",
+            top.sides
+        );
         // Slow running: stopping the slower side is the limit.
         let mut slow = Legs::default();
         slow.set_steering_gains(legs.steering_gains);

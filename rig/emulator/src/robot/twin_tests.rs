@@ -440,12 +440,12 @@ fn in_the_air_the_tails_impulse_moves_the_body_but_not_the_centre_of_mass() {
 fn the_legs_turn_the_body_by_differential_drive_no_faster_than_its_scrub_allows() {
     // V-C's legged turn: 10 Hz with the steering loop on, its heading
     // reference ramped 90° at 360 °/s (faster than the legs can follow),
-    // then held. Flat out the steering runs one side at the motors' top
-    // (15 Hz) and the other as much slower (5 Hz); the body can then turn no
-    // faster than the kinematic rate of that differential drive cut by
-    // (a / r)² (rig_model's Ground::legs_yaw_rate), and a loop held at its
-    // limit gets there (seen: 60.0 against 59.6 °/s; a capped moment turned
-    // it at 30 °/s, bare kinematics would allow 500).
+    // then held. Flat out the steering stops one side and runs the other at
+    // the motors' top (15 Hz); the body can then turn no faster than the
+    // kinematic rate of that differential drive cut by (a / r)² (rig_model's
+    // Ground::legs_yaw_rate), and a loop held at its limit gets close
+    // (seen: 84.5 against 89.5 °/s; a capped moment turned it at 30 °/s,
+    // bare kinematics would allow 740).
     use rig_wire::commands::{MoveKind, MoveSegment, SetMoveQueue, SetSteeringGains};
     let c = config();
     let (stride, a, r) = (
@@ -453,7 +453,7 @@ fn the_legs_turn_the_body_by_differential_drive_no_faster_than_its_scrub_allows(
         c.params.body_half_width,
         c.params.friction_radius(),
     );
-    let spread = 2.0 * (LEG_TOP_HZ - 10.0);
+    let spread = LEG_TOP_HZ;
     let limit = (spread * stride) * a / (2.0 * r * r);
     let run = |ms, rate: f64| MoveSegment {
         input_left: 1000,
