@@ -185,13 +185,8 @@ impl Legs {
         // Each side saturates on its own at the motors' top, as a motor's
         // drive does: at the top, steering turns by slowing one side alone.
         let steer_hz = self.steering_output / per_hz;
-        let side = |hz: f64, set: f64| {
-            if steering.is_some() {
-                hz.clamp(set.min(0.0), LEG_TOP_HZ.max(set))
-            } else {
-                hz
-            }
-        };
+        // (Unsteered, `hz` is `set` and the clamp leaves it as it is.)
+        let side = |hz: f64, set: f64| hz.clamp(set.min(0.0), LEG_TOP_HZ.max(set));
         let targets = [side(left - steer_hz, left), side(right + steer_hz, right)];
         let follow = (1e-3 / lag_s).min(1.0);
         for (f, target) in self.sides.iter_mut().zip(targets) {
