@@ -1,30 +1,28 @@
 //! Turning paths end to end (issue 16): the turn-path protocol on the
 //! emulated station, its tracks written in the documented format and read
-//! back through a `kind = "files"` tracker to the same metrics, and the
-//! committed bad tracker files refused naming the line.
+//! back through a `kind = "files"` tracker to the same metrics, a committed
+//! twin export (tests/tracks/twin-export) read back to its committed
+//! metrics, and the committed bad tracker files refused naming the line.
 
 mod common;
 use common::*;
 
 use rig_campaign::record::TrialDone;
-use std::path::Path;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
-const CAMPAIGN: &str = r#"
-name = "paths"
-seed = 16
-[[protocol]]
-kind = "turn-path"
-name = "turn-path"
-trials = 2
-"#;
+/// The committed twin export: its campaign, station, tracks and metrics.
+fn export_dir() -> PathBuf {
+    Path::new(ROOT).join("tests/tracks/twin-export")
+}
 
-/// Run `dir/paths.toml` on `station` into `dir/OUT`; the run's directory.
-fn run(dir: &Path, station: &str, out: &str) -> std::path::PathBuf {
-    let out = dir.join(out);
+/// Run `campaign` on `station` into `scratch/OUT`; the run's directory.
+fn run(scratch: &Path, campaign: &Path, station: &str, out: &str) -> PathBuf {
+    let out = scratch.join(out);
     let run = rig_command()
         .args([
             "run",
-            dir.join("paths.toml").to_str().unwrap(),
+            campaign.to_str().unwrap(),
             "--station",
             station,
             "--out",
@@ -42,14 +40,52 @@ fn trials(dir: &Path) -> Vec<TrialDone> {
     journal(dir).trials().into_iter().cloned().collect()
 }
 
+/// Each trial's metrics, one `trial,method,field,value` row per result and
+/// extra, values in Rust's shortest exact form (so they compare bit for bit).
+fn metrics_csv(done: &[TrialDone]) -> String {
+    let mut csv = String::from("trial,method,field,value\n");
+    for t in done {
+        let method = t.method.as_deref().unwrap_or("");
+        let mut row = |field: &str, value: f64| {
+            writeln!(csv, "{},{method},{field},{value:?}", t.trial).unwrap();
+        };
+        if let Some(result) = t.result {
+            row("result", result);
+        }
+        for (field, value) in &t.extra {
+            row(field, *value);
+        }
+    }
+    csv
+}
+
+/// With RIG_UPDATE_TRACKS=1, replace the committed twin export by this run's.
+fn update_committed_export(run_dir: &Path, done: &[TrialDone]) {
+    if std::env::var_os("RIG_UPDATE_TRACKS").is_none() {
+        return;
+    }
+    let tracks = export_dir().join("exports/turn-path");
+    let _ = std::fs::remove_dir_all(&tracks);
+    std::fs::create_dir_all(&tracks).unwrap();
+    for t in done {
+        std::fs::copy(
+            run_dir.join(t.track_file.as_ref().unwrap()),
+            tracks.join(format!("trial-{:04}.csv", t.trial)),
+        )
+        .unwrap();
+    }
+    std::fs::write(export_dir().join("metrics.csv"), metrics_csv(done)).unwrap();
+}
+
 #[test]
 fn each_way_of_turning_is_measured_and_its_exported_track_reads_back_the_same() {
     let scratch = scratch("turn-path");
-    std::fs::write(scratch.join("paths.toml"), CAMPAIGN).unwrap();
+    let campaign = export_dir().join("paths.toml");
     let emulated = Path::new(ROOT).join("fixtures/stations/emulated.toml");
-    let first = run(&scratch, emulated.to_str().unwrap(), "emulated");
+    let first = run(&scratch, &campaign, emulated.to_str().unwrap(), "emulated");
     let done = trials(&first);
     assert_eq!(done.len(), 6);
+    update_committed_export(&first, &done);
     for t in &done {
         let method = t.method.as_deref().unwrap();
         let turned = t.extra["turn_deg"];
@@ -104,6 +140,7 @@ fn each_way_of_turning_is_measured_and_its_exported_track_reads_back_the_same() 
     std::fs::write(bench.join("station.toml"), station).unwrap();
     let second = run(
         &scratch,
+        &campaign,
         bench.join("station.toml").to_str().unwrap(),
         "files",
     );
@@ -113,6 +150,37 @@ fn each_way_of_turning_is_measured_and_its_exported_track_reads_back_the_same() 
         assert_eq!(a.extra, b.extra, "trial {}", a.trial);
         assert_eq!(a.result, b.result);
     }
+}
+
+#[test]
+fn the_committed_twin_export_reads_back_to_its_committed_metrics() {
+    // A twin run's tracks as committed files, in the documented format, read
+    // by a station whose tracker is `kind = "files"`: every metric is the
+    // one the twin run wrote. The telemetry that times the command comes
+    // from the same twin and seed, so a change to the twin changes these
+    // metrics too: re-make the export as tests/tracks/twin-export/paths.toml says.
+    let scratch = scratch("turn-path-committed");
+    let dir = export_dir();
+    let station = dir.join("station.toml");
+    let run_dir = run(
+        &scratch,
+        &dir.join("paths.toml"),
+        station.to_str().unwrap(),
+        "files",
+    );
+    let done = trials(&run_dir);
+    assert_eq!(done.len(), 6);
+    let committed = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let measured = metrics_csv(&done);
+    assert!(
+        committed.lines().count() > 6 * 8,
+        "metrics.csv has too few rows:\n{committed}"
+    );
+    assert_eq!(
+        measured, committed,
+        "re-imported metrics differ from tests/tracks/twin-export/metrics.csv \
+         (if the twin changed on purpose: RIG_UPDATE_TRACKS=1 cargo test --test turn_path)"
+    );
 }
 
 #[test]
