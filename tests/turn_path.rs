@@ -159,6 +159,10 @@ fn the_committed_twin_export_reads_back_to_its_committed_metrics() {
     // one the twin run wrote. The telemetry that times the command comes
     // from the same twin and seed, so a change to the twin changes these
     // metrics too: re-make the export as tests/tracks/twin-export/paths.toml says.
+    if std::env::var_os("RIG_UPDATE_TRACKS").is_some() {
+        eprintln!("RIG_UPDATE_TRACKS is set: the export is being re-made, not read back");
+        return;
+    }
     let scratch = scratch("turn-path-committed");
     let dir = export_dir();
     let station = dir.join("station.toml");
