@@ -13,58 +13,15 @@
 
 mod common;
 
-use common::ROOT;
 use common::emulator::{Emulator, emulate};
-use std::io::Write;
+use common::{ROOT, python_or_skip};
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Longest a client may take: the slowest passes in about 5 s, and every
 /// wait inside it has its own timeout; this only stops a hung one.
 const CLIENT_LIMIT: Duration = Duration::from_secs(120);
-
-/// The Python that has digi-xbee and pyserial, or why there is none.
-fn interop_python() -> Result<PathBuf, String> {
-    let python = std::env::var_os("RIG_INTEROP_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(ROOT).join("target/interop-venv/bin/python"));
-    if !python.exists() {
-        return Err(format!(
-            "{} does not exist; run scripts/interop/setup.sh to install digi-xbee and pyserial",
-            python.display()
-        ));
-    }
-    let imports = Command::new(&python)
-        .args(["-c", "import digi.xbee, serial"])
-        .stderr(Stdio::null())
-        .status()
-        .map_err(|e| format!("{} does not run: {e}", python.display()))?;
-    if !imports.success() {
-        return Err(format!(
-            "{} cannot import digi.xbee and serial; run scripts/interop/setup.sh",
-            python.display()
-        ));
-    }
-    Ok(python)
-}
-
-/// The Python to use, or `None` after saying the test was skipped; under
-/// `RIG_REQUIRE_INTEROP=1` (set by `.ci/run`) a missing client is a failure.
-fn python_or_skip(test: &str) -> Option<PathBuf> {
-    match interop_python() {
-        Ok(python) => Some(python),
-        Err(why) if std::env::var_os("RIG_REQUIRE_INTEROP").is_some_and(|v| v == "1") => {
-            panic!("{test}: RIG_REQUIRE_INTEROP=1 but {why}")
-        }
-        Err(why) => {
-            // Straight to the terminal: the harness captures eprintln! of
-            // a passing test, and a skip must be seen.
-            let _ = writeln!(std::io::stderr(), "{test}: SKIPPED: {why}");
-            None
-        }
-    }
-}
 
 /// Runs `python SCRIPT ARGS…` against the twin `_emulator` serves, keeps and
 /// prints its output, and fails with that output if the client failed.
@@ -108,7 +65,7 @@ fn run_client(python: &PathBuf, name: &str, script: &str, args: &[&str], _emulat
 /// called `host_node_id` and `robot_node_id` (`None`: rig's defaults).
 fn digi_xbee_in_api_mode(mode: &str, node_ids: Option<(&str, &str)>) {
     let name = format!("digi-xbee-api-mode-{mode}");
-    let Some(python) = python_or_skip(&name) else {
+    let Some(python) = python_or_skip(&name, "digi.xbee, serial") else {
         return;
     };
     let mut options = vec!["--api-mode", mode, "--pace"];
@@ -143,7 +100,7 @@ fn digi_xbee_opens_the_robot_twin_and_reads_back_telemetry_in_api_mode_2() {
 #[test]
 fn pyserial_reads_the_dyno_twins_od_at_fixed_positions() {
     let name = "pyserial-dyno-od";
-    let Some(python) = python_or_skip(name) else {
+    let Some(python) = python_or_skip(name, "digi.xbee, serial") else {
         return;
     };
     let twin = emulate("dyno", &[]);

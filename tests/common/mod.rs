@@ -1,7 +1,8 @@
 //! Helpers the integration tests share: run the built binary from the
 //! repository's root, make a scratch folder, find a run's directory and read
 //! its journal, drive a daemon ([`daemon`]) and an emulated robot on a PTY
-//! ([`emulator`]). Each test binary uses
+//! ([`emulator`]), find the Python of the interop environment. Each test
+//! binary uses
 //! some of them, hence the allow.
 #![allow(dead_code)]
 
@@ -9,8 +10,9 @@ pub mod daemon;
 pub mod emulator;
 
 use rig_campaign::record::{Journal, RecordError};
+use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 /// The repository's root (where the fixtures and protocols are).
 pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
@@ -72,4 +74,59 @@ pub fn trial_indices(dir: &Path) -> Vec<usize> {
     let mut t: Vec<usize> = journal(dir).trials().iter().map(|t| t.trial).collect();
     t.sort();
     t
+}
+
+/// The Python of the virtual environment `scripts/interop/setup.sh` makes
+/// (`target/interop-venv`, or `RIG_INTEROP_PYTHON`) if it imports
+/// `modules` (`"digi.xbee, serial"`), or why not.
+pub fn interop_python(modules: &str) -> Result<PathBuf, String> {
+    let python = std::env::var_os("RIG_INTEROP_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(ROOT).join("target/interop-venv/bin/python"));
+    if !python.exists() {
+        return Err(format!(
+            "{} does not exist; run scripts/interop/setup.sh to install {modules}",
+            python.display()
+        ));
+    }
+    let imports = Command::new(&python)
+        .args(["-c", &format!("import {modules}")])
+        .stderr(Stdio::null())
+        .status()
+        .map_err(|e| format!("{} does not run: {e}", python.display()))?;
+    if !imports.success() {
+        return Err(format!(
+            "{} cannot import {modules}; run scripts/interop/setup.sh",
+            python.display()
+        ));
+    }
+    Ok(python)
+}
+
+/// Whether `.ci/run` asked for the checks that need the interop
+/// environment (`RIG_REQUIRE_INTEROP=1`): then a missing one fails.
+pub fn interop_required() -> bool {
+    std::env::var_os("RIG_REQUIRE_INTEROP").is_some_and(|v| v == "1")
+}
+
+/// Say on the terminal that `test` was skipped and why, or fail it when
+/// `.ci/run` requires the check. Straight to the terminal: the harness
+/// captures `eprintln!` of a passing test, and a skip must be seen.
+pub fn skip_or_fail(test: &str, why: &str) {
+    if interop_required() {
+        panic!("{test}: RIG_REQUIRE_INTEROP=1 but {why}");
+    }
+    let _ = writeln!(std::io::stderr(), "{test}: SKIPPED: {why}");
+}
+
+/// The Python to use for `test`, or `None` after saying it was skipped;
+/// under `RIG_REQUIRE_INTEROP=1` (set by `.ci/run`) a missing one fails.
+pub fn python_or_skip(test: &str, modules: &str) -> Option<PathBuf> {
+    match interop_python(modules) {
+        Ok(python) => Some(python),
+        Err(why) => {
+            skip_or_fail(test, &why);
+            None
+        }
+    }
 }

@@ -5,6 +5,9 @@
 //! schema (unknown keys denied, spans kept) and validates it.
 
 use crate::fixtures::{Checker, FixtureError, parse, read, relative_to};
+use crate::limits::{
+    ClaimLimit, Limit, RawClaimLimit, RawLimit, validate_claim_limits, validate_limits,
+};
 use crate::location::{LineColumn, describe_toml_error};
 use crate::protocols::batteries::{Battery, BatteryKind, RawBattery};
 use crate::protocols::dyno_sweep::{DynoSweep, RawDynoSweep};
@@ -43,6 +46,8 @@ pub struct Campaign {
     pub seed: u64,
     /// The protocols, in order.
     pub protocols: Vec<Protocol>,
+    /// Its `[[limit]]` tables on the report's claims.
+    pub claim_limits: Vec<ClaimLimit>,
 }
 
 /// One protocol of a campaign.
@@ -52,6 +57,9 @@ pub struct Protocol {
     pub name: String,
     /// What it does.
     pub spec: ProtocolSpec,
+    /// Its `[[protocol.limit]]` tables (and `max_rms_error_deg`, which is
+    /// one).
+    pub limits: Vec<Limit>,
 }
 
 /// A protocol's kind and parameters.
@@ -103,6 +111,17 @@ struct RawHead {
     #[serde(default)]
     #[allow(dead_code)]
     protocol: Vec<IgnoredAny>,
+    /// Limits on the report's claims.
+    #[serde(default)]
+    limit: Vec<RawClaimLimit>,
+}
+
+/// A protocol's `limit` array, read apart from its kind's parameters.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProtocolLimits {
+    #[serde(default)]
+    limit: Vec<RawLimit>,
 }
 
 /// Deserialize one `[[protocol]]` table into `T`, keeping its spans.
@@ -275,8 +294,20 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
     }
     let mut protocols: Vec<Protocol> = Vec::new();
     let mut planned = 0usize;
-    for (i, item) in items.into_iter().enumerate() {
+    for (i, mut item) in items.into_iter().enumerate() {
         let at = item.span();
+        // Limits are read apart: every kind takes them, and they are checked
+        // against the protocol the kind's parameters plan.
+        let raw_limits: Vec<RawLimit> = match item.get_mut().remove("limit") {
+            Some(value) => {
+                let mut table = DeTable::new();
+                table.insert(Spanned::new(value.span(), "limit".into()), value);
+                let raw: RawProtocolLimits =
+                    protocol_table(path, text, Spanned::new(at.clone(), table))?;
+                raw.limit
+            }
+            None => Vec::new(),
+        };
         let item_name_span = item.get_ref().get("name").map(|n| n.span());
         let kind = match item.get_ref().get("kind").map(|k| (k.span(), k.get_ref())) {
             Some((_, DeValue::String(s))) => s.to_string(),
@@ -306,6 +337,7 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 Protocol {
                     name: sweep.name.clone(),
                     spec: ProtocolSpec::DynoSweep(sweep),
+                    limits: Vec::new(),
                 }
             }
             "slope-friction" => {
@@ -314,6 +346,7 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 Protocol {
                     name: slope.name.clone(),
                     spec: ProtocolSpec::Slope(slope),
+                    limits: Vec::new(),
                 }
             }
             k if BatteryKind::from_name(k).is_some() => {
@@ -323,6 +356,7 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 Protocol {
                     name: battery.name.clone(),
                     spec: ProtocolSpec::Battery(battery),
+                    limits: Vec::new(),
                 }
             }
             other => {
@@ -340,6 +374,16 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
                 ));
             }
         };
+        let mut protocol = protocol;
+        protocol.limits = validate_limits(&check, i, &protocol.spec, raw_limits, at.clone())?;
+        if let ProtocolSpec::Battery(b) = &protocol.spec
+            && let Some(rms) = b.max_rms_error_deg
+        {
+            protocol.limits.push(crate::limits::max_rms_limit(
+                rms,
+                LineColumn::of_span(text, &at),
+            ));
+        }
         let name_at = item_name_span.unwrap_or(at.clone());
         if let Some(problem) = name_problem(&protocol.name) {
             return Err(check.invalid(
@@ -405,6 +449,7 @@ pub fn parse_campaign(path: &Path, text: &str) -> Result<Campaign, FixtureError>
             .map(|s| relative_to(path, Path::new(s.get_ref()))),
         seed: head.seed.unwrap_or(1),
         protocols,
+        claim_limits: validate_claim_limits(&check, head.limit)?,
     })
 }
 

@@ -132,6 +132,49 @@ pub fn extra_meaning(name: &str) -> &'static str {
     }
 }
 
+/// The numbers a protocol kind's trials give beside their result (a
+/// trial's `extra`, columns of results.csv), by the protocol's kind.
+/// rig-analysis works most of them out; `tests/limits.rs` checks that every
+/// one a run gives is listed here, so a limit's `field` is checked when the
+/// campaign is read, not after the run.
+pub fn extra_fields(kind: &str) -> &'static [&'static str] {
+    match kind {
+        "free-fall" => &[
+            "turned_deg",
+            "actuation_start_s",
+            "lag_ms",
+            "lag_low_ms",
+            "lag_high_ms",
+        ],
+        "open-loop-battery" => &["turned_deg", "actuation_start_s"],
+        "closed-loop-battery" => &[
+            "turned_deg",
+            "lowest_tail_deg",
+            "reach_time_s",
+            "half_time_s",
+            "peak_time_s",
+            "done_time_s",
+        ],
+        "tail-step" => &["steady_state_error_deg"],
+        "slope-friction" => &["angle_deg"],
+        "turn-path" => &[
+            "turn_deg",
+            "heading_error_deg",
+            "speed_before_m_s",
+            "speed_during_m_s",
+            "speed_after_m_s",
+            "slowdown_pct",
+            "path_length_m",
+            "body_lengths_per_s",
+            "turn_start_s",
+            "command_s",
+            "radius_cm",
+            "radius_body_lengths",
+        ],
+        _ => &[],
+    }
+}
+
 /// The extra columns the journal's trials carry, sorted.
 pub fn extra_columns(trials: &[&TrialDone]) -> Vec<String> {
     let names: BTreeSet<&String> = trials.iter().flat_map(|t| t.extra.keys()).collect();

@@ -5,7 +5,7 @@
 //! The robot protocols' loops are in `robot_run`, the sweep's in
 //! `sweep_run`, and what a resume checks in `resume`.
 
-use crate::limits::{Breach, breaches};
+use crate::limits::{Breach, Judge, breaches, has_limits};
 use crate::plan::{Campaign, Protocol, ProtocolSpec};
 use crate::protocols::Evaluator;
 use crate::record::inputs::{self, snapshot};
@@ -77,6 +77,9 @@ pub struct RunOptions {
     /// Play this capture to the driver instead of opening the serial
     /// robot's port (`rig replay`).
     pub replay: Option<std::sync::Arc<rig_devices::capture::Capture>>,
+    /// What checks the campaign's limits after its last protocol; a
+    /// campaign that states limits is refused without one.
+    pub judge: Option<std::sync::Arc<dyn Judge>>,
 }
 
 /// One protocol's result.
@@ -352,6 +355,12 @@ pub async fn run_campaign(
     evaluator: &dyn Evaluator,
     cancel: watch::Receiver<bool>,
 ) -> Result<RunOutcome, RunError> {
+    if has_limits(campaign) && options.judge.is_none() {
+        return Err(RunError::Station(format!(
+            "campaign {} states limits, and this command has nothing to check them with",
+            campaign.name
+        )));
+    }
     let (mut store, done, seed) = match &options.resume {
         None => {
             let seed = options.seed.unwrap_or(campaign.seed);
@@ -435,6 +444,12 @@ pub async fn run_campaign(
         }
     }
     write_results(cx.store, campaign)?;
+    if let Some(judge) = options.judge.as_ref().filter(|_| has_limits(campaign)) {
+        let journal = Journal::read(&dir)?;
+        for check in judge.check(&dir, campaign, &journal) {
+            cx.record(Event::LimitChecked(check))?;
+        }
+    }
     cx.record(Event::RunFinished(RunFinished {
         protocols: results.len(),
         elapsed_s: started.elapsed().as_secs_f64(),
@@ -442,7 +457,7 @@ pub async fn run_campaign(
     let journal = Journal::read(&dir)?;
     debug_assert_eq!(journal.standing(), Standing::Finished);
     Ok(RunOutcome {
-        breaches: breaches(campaign, &journal),
+        breaches: breaches(&journal),
         dir,
         results,
     })

@@ -109,6 +109,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         seed: Some(recorded.seed),
         claims: recorded.claims.clone(),
         replay: Some(Arc::new(capture)),
+        judge: Some(Arc::new(rig_report::limits::LabJudge)),
         ..RunOptions::default()
     };
     let runtime = tokio::runtime::Builder::new_current_thread()

@@ -51,6 +51,11 @@ pub struct RunArgs {
     /// back.
     #[arg(long, value_name = "FILE", conflicts_with = "seeds")]
     capture: Option<PathBuf>,
+    /// Write the run's limits and claims as JUnit XML to this file, for a
+    /// CI system's test results (written whether the run held its limits
+    /// or not).
+    #[arg(long, value_name = "FILE", conflicts_with = "seeds")]
+    junit: Option<PathBuf>,
 }
 
 /// A list of seeds.
@@ -88,15 +93,65 @@ fn parse_seeds(text: &str) -> Result<Seeds, String> {
 pub struct ReportArgs {
     /// A run directory made by `rig run`.
     dir: PathBuf,
+    /// Also write its limits and claims as JUnit XML to this file.
+    #[arg(long, value_name = "FILE")]
+    junit: Option<PathBuf>,
 }
 
-/// (Re)write a run's report and everything its data supports.
+/// (Re)write a run's report and everything its data supports. Exit 1 when
+/// the run fell outside one of its campaign's limits, as `rig run` does.
 pub fn report(args: ReportArgs) -> Result<ExitCode> {
     let artifacts = rig_report::finish_run(&args.dir)?;
     for a in &artifacts {
         println!("{}: {}", a.path.display(), a.summary);
     }
-    Ok(ExitCode::SUCCESS)
+    if let Some(file) = &args.junit {
+        write_junit(&args.dir, file)?;
+    }
+    let outside = print_limits(&args.dir);
+    Ok(ExitCode::from(u8::from(outside > 0)))
+}
+
+/// Write the JUnit file and say so.
+fn write_junit(dir: &Path, file: &Path) -> Result<()> {
+    let failed = rig_report::write_junit(dir, file)
+        .with_context(|| format!("writing the JUnit file {}", file.display()))?;
+    println!(
+        "{}: JUnit XML: {} limit cases failing; {} claims inconsistent with the paper (only the limits set the exit status)",
+        file.display(),
+        failed.limits,
+        failed.claims
+    );
+    Ok(())
+}
+
+/// Print the run's limit checks as a table; how many failed.
+fn print_limits(dir: &Path) -> usize {
+    let Ok(journal) = Journal::read(dir) else {
+        return 0;
+    };
+    let checks = journal.limit_checks();
+    if checks.is_empty() {
+        return 0;
+    }
+    let mut t = Table::new(&["limit on", "condition", "limit", "measured", "held"]);
+    for c in &checks {
+        t.row(vec![
+            c.protocol.clone().unwrap_or_else(|| "claims".into()),
+            c.condition.clone(),
+            c.limit.clone(),
+            rig_report::limits::measured(c),
+            if c.passed { "yes" } else { "NO" }.into(),
+        ]);
+    }
+    print!("{}", t.render());
+    let failed = checks.iter().filter(|c| !c.passed).count();
+    println!(
+        "limits: {} checked, {} held, {failed} outside",
+        checks.len(),
+        checks.len() - failed
+    );
+    failed
 }
 
 /// Options of `rig check`.
@@ -192,6 +247,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         claims: Some(rig_report::paper::PAPER.to_string()),
         capture: args.capture.clone(),
         replay: None,
+        judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
     };
     let virtual_time = station.virtual_time();
     let mut bars = Bars {
@@ -217,6 +273,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                         println!("{}: {}", a.path.display(), a.summary);
                     }
                 }
+                if let Some(file) = &args.junit {
+                    let _ = write_junit(dir, file);
+                }
                 print_standing(dir);
             }
             return match e {
@@ -237,6 +296,10 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     print_summary(&outcome.dir)?;
     for a in &artifacts {
         println!("{}: {}", a.path.display(), a.summary);
+    }
+    print_limits(&outcome.dir);
+    if let Some(file) = &args.junit {
+        write_junit(&outcome.dir, file)?;
     }
     println!("run directory: {}", outcome.dir.display());
     for b in &outcome.breaches {
@@ -313,6 +376,7 @@ fn run_seeds(
             seed: Some(seed),
             resume: None,
             claims: Some(rig_report::paper::PAPER.to_string()),
+            judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
             ..RunOptions::default()
         };
         let mut quiet = Bars {

@@ -422,6 +422,7 @@ fn run_job(
                 seed: None,
                 resume,
                 claims: Some(rig_report::paper::PAPER.to_string()),
+                judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
                 ..RunOptions::default()
             };
             let runtime = tokio::runtime::Builder::new_current_thread()

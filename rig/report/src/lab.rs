@@ -396,6 +396,67 @@ pub(crate) fn standing_notice(journal: &Journal) -> Option<String> {
     }
 }
 
+/// The campaign's acceptance limits as the run's last process checked them.
+fn limits_section(checks: &[rig_campaign::record::LimitChecked], out: &mut Out) {
+    if checks.is_empty() {
+        return;
+    }
+    let failed = checks.iter().filter(|c| !c.passed).count();
+    out.blocks
+        .push(Block::Heading(2, "Acceptance limits".into()));
+    out.blocks.push(Block::Para(format!(
+        "The campaign states limits on its results: {} checked, {} held, {failed} outside{}. Checked once the last protocol ran, on the same statistics as this report (rig/report/src/limits.rs), and journaled as limit_checked.",
+        checks.len(),
+        checks.len() - failed,
+        if failed > 0 { " (the run exits 1)" } else { "" }
+    )));
+    let full = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+    let data: Vec<Vec<String>> = checks
+        .iter()
+        .map(|c| {
+            vec![
+                c.protocol.clone().unwrap_or_default(),
+                c.condition.clone(),
+                c.limit.clone(),
+                full(c.value),
+                full(c.interval.map(|i| i[0])),
+                full(c.interval.map(|i| i[1])),
+                c.unit.clone(),
+                c.passed.to_string(),
+                c.why.clone().unwrap_or_default(),
+                c.message.clone(),
+            ]
+        })
+        .collect();
+    out.table("limits.csv", crate::tables::LIMITS, data);
+    let head: Vec<String> = [
+        "limit on",
+        "condition",
+        "limit",
+        "measured",
+        "held",
+        "why",
+        "reason",
+    ]
+    .map(String::from)
+    .to_vec();
+    let rows: Vec<Vec<String>> = checks
+        .iter()
+        .map(|c| {
+            vec![
+                c.protocol.clone().unwrap_or_else(|| "claims".into()),
+                c.condition.clone(),
+                c.limit.clone(),
+                crate::limits::measured(c),
+                if c.passed { "yes" } else { "no" }.into(),
+                c.why.clone().unwrap_or_default(),
+                c.message.clone(),
+            ]
+        })
+        .collect();
+    out.blocks.push(Block::Table(head, rows));
+}
+
 /// Write the report of the run in `dir`.
 pub fn write_report(
     dir: &Path,
@@ -411,6 +472,8 @@ pub fn write_report(
         .ok()
         .and_then(|s| s.robot.map(|r| r.layout));
     let dictionary = crate::tables::dictionary(&journal, layout.as_ref());
+    let checks: Vec<rig_campaign::record::LimitChecked> =
+        journal.limit_checks().into_iter().cloned().collect();
     let lab = Lab::gather(dir, journal, claims);
     let mut blocks = vec![Block::Heading(1, format!("Lab report: {}", start.campaign))];
     if let Some(n) = &notice {
@@ -438,6 +501,7 @@ pub fn write_report(
         figures: Vec::new(),
         tables: vec![("paper-comparison.csv".to_string(), comparison)],
     };
+    limits_section(&checks, &mut out);
 
     crate::sections::motor(&lab, dir, &mut out);
     crate::sections::friction(&lab, &mut out);

@@ -6,10 +6,14 @@
 //! - [`lab`]: the lab report (Markdown, HTML, SVG figures, CSV tables).
 //! - [`paper`]: the paper's published numbers and the rules that judge them.
 //! - [`stability`]: each claim's verdicts over a sweep of seeds.
+//! - [`limits`]: the judge of a campaign's acceptance limits.
+//! - [`junit`]: the limits and claims as JUnit XML for CI systems.
 
 pub mod doc;
 mod evidence;
+pub mod junit;
 pub mod lab;
+pub mod limits;
 pub mod motor;
 pub mod paper;
 mod paths;
@@ -94,4 +98,41 @@ pub fn finish_run(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
     }
     artifacts.extend(lab::write_report(dir, run.journal, &claims)?);
     Ok(artifacts)
+}
+
+/// Failing test cases of a JUnit file, by suite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JunitFailures {
+    /// Limit checks that failed, and a run that did not finish: these set
+    /// the exit status.
+    pub limits: usize,
+    /// Held-out predictions inconsistent with the paper.
+    pub claims: usize,
+}
+
+/// Write the JUnit XML of the run in `dir` to `path` (limits as journaled,
+/// claims as its report judges them); returns how many cases failed.
+pub fn write_junit(dir: &Path, path: &Path) -> Result<JunitFailures, ReportError> {
+    if !dir.join(rig_campaign::record::JOURNAL).is_file() {
+        return Err(ReportError::NotARun(dir.to_path_buf()));
+    }
+    let journal = journal(dir)?;
+    let claims = limits::run_claims(dir).map_err(ReportError::Run)?;
+    let text = junit::junit_xml(dir, &journal, &claims);
+    let failing = |suite: &str| {
+        let body = text
+            .split("<testsuite ")
+            .find(|s| s.contains(&format!(": {suite}\"")))
+            .unwrap_or("");
+        body.matches("<failure ").count() + body.matches("<error ").count()
+    };
+    let failed = JunitFailures {
+        limits: failing("limits"),
+        claims: failing("claims"),
+    };
+    std::fs::write(path, text).map_err(|e| ReportError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(failed)
 }

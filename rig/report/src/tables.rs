@@ -72,6 +72,39 @@ pub(crate) const TTEST: &[Column] = &[
     ("significant_holm_p05", "", "true when p_holm < 0.05"),
 ];
 
+pub(crate) const LIMITS: &[Column] = &[
+    (
+        "protocol",
+        "",
+        "the protocol the limit is on; empty for a claims limit",
+    ),
+    (
+        "condition",
+        "",
+        "the condition checked, in words, or the claim's id",
+    ),
+    (
+        "limit",
+        "",
+        "the limit as the campaign states it (rms <= 5)",
+    ),
+    (
+        "value",
+        "unit",
+        "the measured statistic (the mean, for an interval); empty when none could be worked out",
+    ),
+    (
+        "interval_low",
+        "unit",
+        "the 95 % interval's low end, for an interval or a fitted value",
+    ),
+    ("interval_high", "unit", "its high end"),
+    ("unit", "", "the unit of value and the interval"),
+    ("passed", "", "true when the run held the limit"),
+    ("why", "", "the campaign's reason for the limit"),
+    ("message", "", "what was measured against what was allowed"),
+];
+
 pub(crate) const TABLE1: &[Column] = &[
     ("command_deg", "deg", "commanded turn"),
     ("n", "", "trials"),
@@ -253,6 +286,9 @@ pub(crate) fn dictionary(journal: &Journal, layout: Option<&Layout>) -> String {
     add(&mut rows, "tables/open-loop.csv", OPEN_LOOP);
     add(&mut rows, "tables/ttest.csv", TTEST);
     add(&mut rows, "tables/table1.csv", TABLE1);
+    if !journal.limit_checks().is_empty() {
+        add(&mut rows, "tables/limits.csv", LIMITS);
+    }
     let head: Vec<String> = ["file", "column", "unit", "meaning"]
         .map(String::from)
         .to_vec();

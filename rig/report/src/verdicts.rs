@@ -58,7 +58,7 @@ pub(crate) fn judge<'a>(lab: &Lab, claims: &'a [Claim]) -> Vec<Judged<'a>> {
 }
 
 /// Why a claim the run does not bear out is missed, in one line.
-fn reason(lab: &Lab, j: &Judged) -> String {
+pub(crate) fn reason(lab: &Lab, j: &Judged) -> String {
     if j.verdict != Verdict::Inconsistent {
         return String::new();
     }

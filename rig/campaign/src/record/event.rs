@@ -51,6 +51,9 @@ pub enum Event {
     Interrupted(Interrupted),
     /// The run stopped on an error.
     RunFailed(RunFailed),
+    /// One acceptance limit of the campaign was checked on the run's
+    /// results, after its last protocol (`rig/campaign/src/limits.rs`).
+    LimitChecked(LimitChecked),
     /// Every protocol ran.
     RunFinished(RunFinished),
 }
@@ -73,6 +76,7 @@ impl Event {
             Event::ProtocolFailed(_) => "protocol_failed",
             Event::Interrupted(_) => "interrupted",
             Event::RunFailed(_) => "run_failed",
+            Event::LimitChecked(_) => "limit_checked",
             Event::RunFinished(_) => "run_finished",
         }
     }
@@ -401,6 +405,30 @@ pub struct TrialAttemptFailed {
 pub struct RunFailed {
     /// What went wrong.
     pub error: String,
+}
+
+/// One acceptance limit checked on one condition (or on the claims).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LimitChecked {
+    /// The protocol, or none for a limit on the report's claims.
+    pub protocol: Option<String>,
+    /// The condition judged, in words (`10 Hz, 60°`), or the claim's id.
+    pub condition: String,
+    /// The limit as the campaign states it (`rms <= 6 deg`).
+    pub limit: String,
+    /// The measured value, where there is one number.
+    pub value: Option<f64>,
+    /// The measured 95 % interval, for a limit on an interval.
+    pub interval: Option<[f64; 2]>,
+    /// The value's unit.
+    pub unit: String,
+    /// Whether the run holds the limit.
+    pub passed: bool,
+    /// What was measured against what was allowed, in one sentence.
+    pub message: String,
+    /// The campaign's reason for the limit, where it gives one.
+    pub why: Option<String>,
 }
 
 /// The stop document of a run that finished.

@@ -230,6 +230,24 @@ impl Journal {
             .collect()
     }
 
+    /// The limits checked by the process that finished the run: the checks
+    /// after its last start or resume (a crash between checking and
+    /// finishing leaves an earlier set, which the resume checks again).
+    pub fn limit_checks(&self) -> Vec<&LimitChecked> {
+        let from = self
+            .entries
+            .iter()
+            .rposition(|e| matches!(e.event, Event::RunStarted(_) | Event::RunResumed(_)))
+            .unwrap_or(0);
+        self.entries[from..]
+            .iter()
+            .filter_map(|e| match &e.event {
+                Event::LimitChecked(c) => Some(c),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// Finished trials of one kind, in journal order.
     pub fn trials_of(&self, kind: &str) -> Vec<&TrialDone> {
         self.trials()
