@@ -16,7 +16,7 @@ fi
 export RIG_PYTHON="$PWD/$venv/bin/python"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-benches=(model model_vs_scipy link link_matrix campaign daemon)
+benches=(model model_vs_scipy link link_matrix campaign daemon ci)
 for b in "${benches[@]}"; do
   echo "benches/run.sh: cargo bench --bench $b" >&2
   cargo bench --bench "$b" >"$out/$b.txt" 2>"$out/$b.err" || { cat "$out/$b.err" >&2; exit 1; }
@@ -32,6 +32,8 @@ wall=$(value paper_campaign_wall_s)
 matrix=$(value link_matrix_all_cells_pass)
 fill_clean=$(value link_matrix_min_fill_clean)
 fill_drop=$(value link_matrix_min_fill_drop)
+ci_wall=$(value ci_campaign_wall_s)
+quiet=$(value compare_seed_pairs_quiet)
 {
   echo "# Benchmarks"
   echo
@@ -47,6 +49,8 @@ fill_drop=$(value link_matrix_min_fill_drop)
   echo "| link matrix (issue 14): every cell finishes every campaign with every sample, none corrupt, none twice | $([ "$matrix" = 1 ] && echo yes || echo no) | yes | $([ "$matrix" = 1 ] && echo met || echo missed) |"
   echo "| link matrix: read-back line fill without faults (lowest trial) | $fill_clean | 0.9 | $(verdict "$fill_clean" 0.9 min) |"
   echo "| link matrix: read-back line fill with 2 % of frames dropped (lowest trial) | $fill_drop | 0.6 | $(verdict "$fill_drop" 0.6 min) |"
+  echo "| protocols/ci.toml (issue 17), wall time on the emulated station | ${ci_wall} s | 60 s | $(verdict "$ci_wall" 60 max) |"
+  echo "| rig compare (issue 17): seed pairs of ci.toml with no significant difference | $quiet of 20 | 18 of 20 | $(verdict "$quiet" 18 min) |"
   echo
   if [ "$(verdict "$speedup" 50 min)" = missed ]; then
     echo "Where the model misses its target: rig integrates with fixed-step RK4 at about 100 ns a step (four sin/cos a step dominate), and needs a 250 µs step to stay within 1e-6 of its own 1 µs result on the friction trial (the motor's kink and the stick-to-slide switch at the start cost accuracy), where SciPy's adaptive 8th-order DOP853 takes few, large steps on the smooth sliding motion. On the free-fall trial rig runs at a 500 µs step and the ratio is higher. See the model_vs_scipy output below."

@@ -4,7 +4,7 @@
 //! two-sided p-values; and Holm's correction for testing every pair of leg
 //! frequencies. Distributions come from `statrs`.
 
-use statrs::distribution::{Beta, ContinuousCDF, StudentsT};
+use statrs::distribution::{Beta, ContinuousCDF, Normal, StudentsT};
 
 /// A sample described.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,6 +56,20 @@ pub fn t_quantile(p: f64, df: f64) -> f64 {
     StudentsT::new(0.0, 1.0, df)
         .expect("positive degrees of freedom")
         .inverse_cdf(p)
+}
+
+/// The `p` quantile of the standard normal distribution.
+pub fn z_quantile(p: f64) -> f64 {
+    Normal::new(0.0, 1.0)
+        .expect("the standard normal")
+        .inverse_cdf(p)
+}
+
+/// The two-sided p-value of a standard normal statistic `z`.
+pub fn z_two_sided(z: f64) -> f64 {
+    2.0 * Normal::new(0.0, 1.0)
+        .expect("the standard normal")
+        .cdf(-z.abs())
 }
 
 /// A two-sample t-test's result.

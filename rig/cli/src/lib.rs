@@ -19,6 +19,7 @@ macro_rules! eprintln {
 }
 
 mod calibrate_cmd;
+mod compare_cmd;
 mod daemon_cmd;
 mod emulate_cmd;
 mod model_cmd;
@@ -39,7 +40,7 @@ use std::process::ExitCode;
     version,
     about = "Hardware-in-the-loop test rig and dynamometer harness for small tailed legged robots",
     long_about = None,
-    after_help = "Exit codes: 0 everything ran and held its limits; 1 a campaign ran but its data fell outside a limit (max_rms_error_deg); 2 a usage, input or runtime error (the message names the file, line and key).\nThe run directory, its files and columns: docs/run-directory.md."
+    after_help = "Exit codes: 0 everything ran and held its limits; 1 a campaign ran but its data fell outside a limit (or `rig compare --fail-if-worse` found a regression); 2 a usage, input or runtime error (the message names the file, line and key).\nThe run directory, its files and columns: docs/run-directory.md."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -59,6 +60,8 @@ enum Command {
     Calibrate(calibrate_cmd::CalibrateArgs),
     /// Write the lab report of a run directory (report.md, report.html).
     Report(run_cmd::ReportArgs),
+    /// Compare two runs' results: difference, 95 % interval, Welch, Holm.
+    Compare(compare_cmd::CompareArgs),
     /// Play a capture of the robot link back and compare the journals.
     Replay(replay_cmd::ReplayArgs),
     /// Queue campaigns behind a local HTTP API.
@@ -97,6 +100,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args),
         Command::Check(args) => run_cmd::check(args),
         Command::Report(args) => run_cmd::report(args),
+        Command::Compare(args) => compare_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Calibrate(args) => calibrate_cmd::run(args),
         Command::Daemon(args) => daemon_cmd::daemon(args),

@@ -9,6 +9,7 @@
 //! - [`limits`]: the judge of a campaign's acceptance limits.
 //! - [`junit`]: the limits and claims as JUnit XML for CI systems.
 
+pub mod compare;
 pub mod doc;
 mod evidence;
 pub mod junit;
