@@ -213,7 +213,13 @@ fn freefall(args: &StudyArgs) -> Result<()> {
     ]);
     t.row(vec![
         "angular momentum drift (of peak body momentum)".into(),
-        format!("{:.1e}", out.angular_momentum_drift),
+        // Rounding alone leaves a drift of order 1e-14, whose digits differ
+        // from one CPU's maths library to another's: shown as a bound.
+        if out.angular_momentum_drift.abs() < 1e-12 {
+            "< 1e-12".into()
+        } else {
+            format!("{:.1e}", out.angular_momentum_drift)
+        },
         "0".into(),
     ]);
     t.row(vec![
