@@ -163,6 +163,57 @@ fn runs_that_differ_in_more_than_one_thing_are_warned_of() {
 }
 
 #[test]
+fn a_comparison_never_writes_into_a_run_nor_passes_on_nothing() {
+    let dir = scratch("compare-hostile");
+    let turns = campaign(&dir, "ctl", None);
+    let a = run(&dir, &turns, 1);
+    let steps_only = dir.join("other.toml");
+    std::fs::write(
+        &steps_only,
+        "name = \"other\"\n[[protocol]]\nkind = \"free-fall\"\ntrials = 2\n",
+    )
+    .unwrap();
+    let b = run(&dir, &steps_only, 1);
+    // Nothing in common: an error, not an empty pass.
+    let (code, _, stderr) = compare(&a, &b, &dir.join("cmp"), &["--fail-if-worse"]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("nothing to compare"), "{stderr}");
+    // --out inside either run is refused before anything is written.
+    let inside_a = a.join("tables/cmp");
+    let (code, _, stderr) = compare(&a, &a, &inside_a, &[]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("inside the run"), "{stderr}");
+    assert!(!inside_a.exists());
+    // A data file changed since it was written is named, not compared.
+    let damaged = dir.join("damaged");
+    copy_dir(&a, &damaged);
+    let results = damaged.join("results.csv");
+    let text = std::fs::read_to_string(&results).unwrap();
+    std::fs::write(&results, text.replacen('4', "5", 1)).unwrap();
+    let (code, _, stderr) = compare(&a, &damaged, &dir.join("cmp2"), &[]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("results.csv has changed since it was written"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Copy a run directory (files and folders) to `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+#[test]
 fn a_folder_that_is_not_a_run_is_refused_by_name() {
     let dir = scratch("compare-not-a-run");
     let (code, _, stderr) = compare(&dir, &dir, &dir.join("cmp"), &[]);

@@ -225,7 +225,7 @@ statistic = "sd"
 max = 0
 [[protocol.limit]]
 statistic = "trials"
-min = 5
+max = 3
 [[protocol.limit]]
 statistic = "complete"
 max = 0.5
@@ -266,7 +266,7 @@ command_deg = 60
 min = 1000
 [[protocol.limit]]
 statistic = "stop_hits"
-min = 11
+min = 1
 "#,
     ),
     (
@@ -511,6 +511,20 @@ fn a_campaign_outside_every_limit_exits_1_and_names_each_breach() {
     ]);
     assert_eq!(code, 1, "{stdout}\n{stderr}");
     assert_eq!(std::fs::read_to_string(&again).unwrap(), xml);
+
+    // A JUnit file inside the run would overwrite its files: refused, the
+    // journal untouched.
+    let journal_file = run.join("journal.jsonl");
+    let before = std::fs::read(&journal_file).unwrap();
+    let (code, _, stderr) = rig(&[
+        "report",
+        run.to_str().unwrap(),
+        "--junit",
+        journal_file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("inside the run directory"), "{stderr}");
+    assert_eq!(std::fs::read(&journal_file).unwrap(), before);
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -5,6 +5,11 @@
 name: rig CI against the twin
 on: [push, pull_request]
 
+# The JUnit reporter writes a check run.
+permissions:
+  contents: read
+  checks: write
+
 jobs:
   twin:
     runs-on: ubuntu-latest

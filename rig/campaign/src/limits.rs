@@ -146,9 +146,15 @@ impl Limit {
             None => self.statistic.name().to_string(),
         };
         if let Some(c) = self.contains {
+            let within = match (self.min, self.max) {
+                (Some(lo), Some(hi)) => format!(" within [{lo}, {hi}]"),
+                (Some(lo), None) => format!(" at least {lo}"),
+                (None, Some(hi)) => format!(" at most {hi}"),
+                (None, None) => String::new(),
+            };
             return match self.statistic {
-                Statistic::Interval => format!("{what} contains {c}"),
-                _ => format!("95 % interval of {what} contains {c}"),
+                Statistic::Interval => format!("{what} contains {c}{within}"),
+                _ => format!("95 % interval of {what} contains {c}{within}"),
             };
         }
         match (self.min, self.max) {
@@ -209,7 +215,7 @@ pub struct RawLimit {
     min: Option<Spanned<f64>>,
     max: Option<Spanned<f64>>,
     contains: Option<Spanned<f64>>,
-    why: Option<String>,
+    why: Option<Spanned<String>>,
 }
 
 /// A campaign's `[[limit]]` table as written.
@@ -217,7 +223,7 @@ pub struct RawLimit {
 #[serde(deny_unknown_fields)]
 pub struct RawClaimLimit {
     claims: Spanned<toml::Value>,
-    why: Option<String>,
+    why: Option<Spanned<String>>,
 }
 
 /// A condition a protocol plans and how many trials it plans of it.
@@ -460,6 +466,76 @@ pub fn validate_limits(
             let runs = planned.iter().filter_map(|c| c.method.clone());
             return Err(unplanned("method", v.span(), runs.collect()));
         }
+        let only_ref = &only;
+        let matched: Vec<&PlannedCondition> = planned
+            .iter()
+            .filter(|c| only_ref.takes(c.leg_hz, c.command_deg, c.method.as_deref()))
+            .collect();
+        let bound_span = r
+            .max
+            .as_ref()
+            .or(r.min.as_ref())
+            .or(r.contains.as_ref())
+            .map_or(whole.clone(), Spanned::span);
+        let cannot = |why: String| {
+            check.invalid(
+                bound_span.clone(),
+                format!("protocol[{index}].limit[{j}] ({}) {why}", statistic.name()),
+            )
+        };
+        // Limits no run could hold, or that no run of this plan could
+        // check, are refused here rather than failed after the run.
+        if let (Some(c), true) = (
+            contains,
+            min.is_some_and(|lo| contains < Some(lo)) || max.is_some_and(|hi| Some(hi) < contains),
+        ) {
+            return Err(cannot(format!(
+                "asks the interval to contain {c} and to lie inside its min and max, which leave {c} out: no interval could hold it"
+            )));
+        }
+        let nonnegative = matches!(
+            statistic,
+            Statistic::Sd
+                | Statistic::Rms
+                | Statistic::StopHits
+                | Statistic::Trials
+                | Statistic::Complete
+                | Statistic::FitResidual
+        );
+        if nonnegative && max.is_some_and(|hi| hi < 0.0) {
+            return Err(cannot(
+                "is never negative: a max below 0 no run could hold".into(),
+            ));
+        }
+        if statistic == Statistic::Complete && min.is_some_and(|lo| lo > 1.0) {
+            return Err(cannot(
+                "is the share of planned trials that gave a number, from 0 to 1: a min above 1 no run could hold".into(),
+            ));
+        }
+        let most = matched.iter().map(|c| c.trials).max().unwrap_or(0);
+        if matches!(statistic, Statistic::Trials | Statistic::StopHits)
+            && min.is_some_and(|lo| lo > most as f64)
+        {
+            return Err(cannot(format!(
+                "asks for at least {} but the protocol plans at most {most} trials of a condition",
+                min.unwrap_or_default()
+            )));
+        }
+        if matches!(statistic, Statistic::Sd | Statistic::Interval)
+            && let Some(c) = matched.iter().find(|c| c.trials < 2)
+        {
+            return Err(cannot(format!(
+                "needs two trials or more of each condition, and the protocol plans {} of {}",
+                c.trials,
+                condition_in_words(c)
+            )));
+        }
+        if statistic == Statistic::StopHits && spec.kind() != "closed-loop-battery" {
+            return Err(cannot(format!(
+                "is measured only by closed-loop batteries: {} trials do not record whether the tail hit its stop",
+                spec.kind()
+            )));
+        }
         out.push(Limit {
             statistic,
             field,
@@ -467,11 +543,53 @@ pub fn validate_limits(
             min,
             max,
             contains,
-            why: r.why,
+            why: checked_why(check, &key("why"), r.why)?,
             at: LineColumn::of_span(check.text, &whole),
         });
     }
     Ok(out)
+}
+
+/// A condition in words, for messages: `10 Hz, 60°`, `every trial`.
+fn condition_in_words(c: &PlannedCondition) -> String {
+    let mut parts = Vec::new();
+    if let Some(hz) = c.leg_hz {
+        parts.push(format!("{hz} Hz"));
+    }
+    if let Some(deg) = c.command_deg {
+        parts.push(format!("{deg}°"));
+    }
+    if let Some(m) = &c.method {
+        parts.push(m.clone());
+    }
+    if parts.is_empty() {
+        "its one condition".into()
+    } else {
+        parts.join(", ")
+    }
+}
+
+/// Longest `why` a limit may give: it is shown in one table cell.
+const MAX_WHY: usize = 200;
+
+/// A limit's reason, checked: one line of plain text, shown in tables and
+/// the report.
+fn checked_why(
+    check: &Checker,
+    key: &str,
+    why: Option<Spanned<String>>,
+) -> Result<Option<String>, FixtureError> {
+    let Some(why) = why else { return Ok(None) };
+    let text = why.get_ref();
+    if text.chars().count() > MAX_WHY || text.chars().any(char::is_control) {
+        return Err(check.invalid(
+            why.span(),
+            format!(
+                "{key} must be one line of at most {MAX_WHY} characters, without control characters"
+            ),
+        ));
+    }
+    Ok(Some(text.clone()))
 }
 
 /// A closed-loop battery's `max_rms_error_deg`: the RMS heading error of
@@ -494,6 +612,15 @@ pub fn validate_claim_limits(
     check: &Checker,
     raw: Vec<RawClaimLimit>,
 ) -> Result<Vec<ClaimLimit>, FixtureError> {
+    if let Some(past) = raw.get(MAX_LIMITS) {
+        return Err(check.invalid(
+            past.claims.span(),
+            format!(
+                "the campaign states {} [[limit]] tables: at most {MAX_LIMITS}",
+                raw.len()
+            ),
+        ));
+    }
     let mut out = Vec::new();
     for (j, r) in raw.into_iter().enumerate() {
         let span = r.claims.span();
@@ -520,7 +647,7 @@ pub fn validate_claim_limits(
         };
         out.push(ClaimLimit {
             claims,
-            why: r.why,
+            why: checked_why(check, &format!("limit[{j}].why"), r.why)?,
             at: LineColumn::of_span(check.text, &span),
         });
     }
@@ -539,6 +666,13 @@ pub trait Judge: Send + Sync + std::fmt::Debug {
     /// Check every limit of `campaign` on the run in `dir`, whose journal
     /// (not yet finished) is `journal`: one check per limit and condition.
     fn check(&self, dir: &Path, campaign: &Campaign, journal: &Journal) -> Vec<LimitChecked>;
+
+    /// Why the campaign's limits could not be checked by this judge (a
+    /// claim id it does not know), before anything runs; `Ok` when they can.
+    fn refuse(&self, campaign: &Campaign) -> Result<(), String> {
+        let _ = campaign;
+        Ok(())
+    }
 }
 
 /// A limit a run fell outside.

@@ -361,6 +361,9 @@ pub async fn run_campaign(
             campaign.name
         )));
     }
+    if let Some(judge) = options.judge.as_ref().filter(|_| has_limits(campaign)) {
+        judge.refuse(campaign).map_err(RunError::Station)?;
+    }
     let (mut store, done, seed) = match &options.resume {
         None => {
             let seed = options.seed.unwrap_or(campaign.seed);

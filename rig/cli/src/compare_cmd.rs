@@ -51,7 +51,13 @@ pub fn run(args: CompareArgs) -> Result<ExitCode> {
         "p (Holm)",
         "finding",
     ]);
-    let g = rig_report::limits::four_digits;
+    let g = |v: f64| {
+        if v.is_nan() {
+            "–".to_string()
+        } else {
+            rig_report::limits::four_digits(v)
+        }
+    };
     for r in &c.rows {
         t.row(vec![
             r.protocol.clone(),

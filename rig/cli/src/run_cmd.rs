@@ -105,11 +105,34 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
     for a in &artifacts {
         println!("{}: {}", a.path.display(), a.summary);
     }
+    let outside = print_limits(&args.dir)?;
     if let Some(file) = &args.junit {
         write_junit(&args.dir, file)?;
     }
-    let outside = print_limits(&args.dir);
     Ok(ExitCode::from(u8::from(outside > 0)))
+}
+
+/// Refuse, before anything runs, a JUnit file that could not be written or
+/// would land inside the run resumed.
+fn junit_target(file: &Path, resume: Option<&Path>) -> Result<()> {
+    if file.is_dir() {
+        bail!("--junit {}: is a folder; give a file name", file.display());
+    }
+    if let Some(dir) = resume
+        && rig_report::compare::inside(file, dir)
+    {
+        bail!(
+            "--junit {}: inside the run directory {}; give a file outside it",
+            file.display(),
+            dir.display()
+        );
+    }
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(file)
+        .map(drop)
+        .with_context(|| format!("--junit {}: cannot be written", file.display()))
 }
 
 /// Write the JUnit file and say so.
@@ -117,7 +140,7 @@ fn write_junit(dir: &Path, file: &Path) -> Result<()> {
     let failed = rig_report::write_junit(dir, file)
         .with_context(|| format!("writing the JUnit file {}", file.display()))?;
     println!(
-        "{}: JUnit XML: {} limit cases failing; {} claims inconsistent with the paper (only the limits set the exit status)",
+        "{}: JUnit XML: {} limit cases failing; {} of the paper's claims inconsistent, held-out predictions and model figures together (only the limits set the exit status)",
         file.display(),
         failed.limits,
         failed.claims
@@ -125,14 +148,20 @@ fn write_junit(dir: &Path, file: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Print the run's limit checks as a table; how many failed.
-fn print_limits(dir: &Path) -> usize {
-    let Ok(journal) = Journal::read(dir) else {
-        return 0;
-    };
+/// Print the run's limit checks as a table; how many failed. A run whose
+/// campaign states limits but which did not finish (so never checked them)
+/// counts as one failure.
+fn print_limits(dir: &Path) -> Result<usize> {
+    let journal = Journal::read(dir).with_context(|| format!("reading {}", dir.display()))?;
     let checks = journal.limit_checks();
     if checks.is_empty() {
-        return 0;
+        let states_limits = rig_campaign::load_run(dir)
+            .is_ok_and(|run| rig_campaign::limits::has_limits(&run.campaign));
+        if states_limits && journal.standing() != Standing::Finished {
+            println!("limits: not checked, the run did not finish");
+            return Ok(1);
+        }
+        return Ok(0);
     }
     let mut t = Table::new(&["limit on", "condition", "limit", "measured", "held"]);
     for c in &checks {
@@ -151,7 +180,7 @@ fn print_limits(dir: &Path) -> usize {
         checks.len(),
         checks.len() - failed
     );
-    failed
+    Ok(failed)
 }
 
 /// Options of `rig check`.
@@ -222,6 +251,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         (None, None) => bail!("give a campaign file, or --resume DIR"),
     };
+    if let Some(file) = &args.junit {
+        junit_target(file, args.resume.as_deref())?;
+    }
     campaign
         .check_station(&station)
         .map_err(anyhow::Error::msg)?;
@@ -297,13 +329,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     for a in &artifacts {
         println!("{}: {}", a.path.display(), a.summary);
     }
-    print_limits(&outcome.dir);
-    if let Some(file) = &args.junit {
-        write_junit(&outcome.dir, file)?;
-    }
+    print_limits(&outcome.dir)?;
     println!("run directory: {}", outcome.dir.display());
     for b in &outcome.breaches {
         eprintln!("rig run: outside its limit: {b}");
+    }
+    // Last, so that a JUnit file that cannot be written (checked before
+    // the run, but a disk can fill) loses nothing said above.
+    if let Some(file) = &args.junit {
+        write_junit(&outcome.dir, file)?;
     }
     Ok(ExitCode::from(outcome.exit_code()))
 }
@@ -509,6 +543,8 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         );
     } else {
         let campaign = load_campaign(&args.file)?;
+        rig_campaign::limits::Judge::refuse(&rig_report::limits::LabJudge, &campaign)
+            .map_err(anyhow::Error::msg)?;
         if let Some(station) = campaign.load_named_station() {
             let station = station.map_err(anyhow::Error::msg)?;
             warn_absent_ports(&station);

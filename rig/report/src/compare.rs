@@ -172,7 +172,7 @@ impl Comparison {
 fn measure_of(kind: &str) -> (&'static str, fn(f64) -> f64, Better) {
     match kind {
         // A heading error of −5° is as far off as +5°: the size counts.
-        "closed-loop-battery" => ("|heading error|", f64::abs, Better::Lower),
+        "closed-loop-battery" => ("heading error size", f64::abs, Better::Lower),
         "tail-step" => ("5 % settling time", |v| v, Better::Lower),
         "turn-path" => ("turn time", |v| v, Better::Lower),
         "slope-friction" => ("friction coefficient", |v| v, Better::Neither),
@@ -270,11 +270,20 @@ fn trial_row(
     if sa.n < 2 || sb.n < 2 {
         return row;
     }
-    let se = (sa.sd * sa.sd / sa.n as f64 + sb.sd * sb.sd / sb.n as f64).sqrt();
+    let (va, vb) = (sa.sd * sa.sd / sa.n as f64, sb.sd * sb.sd / sb.n as f64);
+    let se = (va + vb).sqrt();
+    let df = (va + vb).powi(2) / (va * va / (sa.n - 1) as f64 + vb * vb / (sb.n - 1) as f64);
+    // Results too large to square (a damaged or absurd run) leave no test.
+    if !(difference.is_finite() && se.is_finite()) {
+        return row;
+    }
     if se == 0.0 {
         // Both runs gave one value every time: identical or certainly not.
         row.p = if difference == 0.0 { 1.0 } else { 0.0 };
         row.interval = Some((difference, difference));
+        return row;
+    }
+    if !(df.is_finite() && df > 0.0) {
         return row;
     }
     // welch_t is of a − b; the comparison reads B against A.
@@ -404,7 +413,7 @@ fn provenance(a: &Journal, b: &Journal) -> Vec<Provenance> {
         let hash = |s: &rig_campaign::record::RunStarted| {
             s.inputs.iter().find(|i| i.role == role).map_or_else(
                 || "none".into(),
-                |i| i.source_sha256[..12.min(i.source_sha256.len())].to_string(),
+                |i| i.source_sha256.chars().take(12).collect(),
             )
         };
         out.push(Provenance {
@@ -424,6 +433,15 @@ fn provenance(a: &Journal, b: &Journal) -> Vec<Provenance> {
 /// Compare run B against run A.
 pub fn compare(a: &Path, b: &Path) -> Result<Comparison, ReportError> {
     let (ja, jb) = (journal(a)?, journal(b)?);
+    for (dir, j) in [(a, &ja), (b, &jb)] {
+        rig_campaign::record::files::verify(dir, j).map_err(|why| {
+            ReportError::Run(format!(
+                "{}: {why}; `rig report {}` rebuilds from the journal what it can",
+                dir.display(),
+                dir.display()
+            ))
+        })?;
+    }
     let (ca, cb) = (conditions(&ja), conditions(&jb));
     let mut rows = Vec::new();
     let mut unmatched = Vec::new();
@@ -460,6 +478,43 @@ pub fn compare(a: &Path, b: &Path) -> Result<Comparison, ReportError> {
         } else {
             unmatched.push(format!("{}: a dyno sweep only in A", sweep.protocol));
         }
+    }
+    for sweep in jb.sweeps_done() {
+        if !ja
+            .sweeps_done()
+            .iter()
+            .any(|s| s.protocol == sweep.protocol)
+        {
+            unmatched.push(format!("{}: a dyno sweep only in B", sweep.protocol));
+        }
+    }
+    if rows.is_empty() {
+        return Err(ReportError::Run(format!(
+            "{} and {}: no protocol and condition is in both runs, so there is nothing to compare{}",
+            a.display(),
+            b.display(),
+            if unmatched.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", unmatched.join("; "))
+            }
+        )));
+    }
+    for r in rows.iter().filter(|r| r.p.is_nan()) {
+        warnings.push(format!(
+            "{} at {} ({}) is not tested: {} results in A and {} in B to compare (each run needs two or more finite values)",
+            r.protocol, r.condition, r.statistic, r.a.n, r.b.n
+        ));
+    }
+    if !unmatched.is_empty() {
+        warnings.push(format!("not in both runs: {}", unmatched.join("; ")));
+    }
+    let same_dir = match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    if same_dir {
+        warnings.push("run A and run B are the same directory".into());
     }
     // Holm over every row with a p-value: the family is the comparison.
     let tested: Vec<usize> = (0..rows.len()).filter(|&i| !rows[i].p.is_nan()).collect();
@@ -694,8 +749,41 @@ pub fn csv(c: &Comparison) -> String {
     doc::csv(&head, &rows)
 }
 
+/// Whether `path` (which may not exist yet) is `dir` or inside it, by
+/// their nearest existing ancestors' real paths.
+pub fn inside(path: &Path, dir: &Path) -> bool {
+    let Ok(dir) = dir.canonicalize() else {
+        return false;
+    };
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut probe = absolute.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(real) = probe.canonicalize() {
+            let mut full = real;
+            full.extend(rest.iter().rev());
+            return full.starts_with(&dir);
+        }
+        match (probe.parent(), probe.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                probe = parent;
+            }
+            _ => return false,
+        }
+    }
+}
+
 /// Write `compare.md`, `compare.html` and `compare.csv` into `out`.
 pub fn write_comparison(c: &Comparison, out: &Path) -> Result<Vec<Artifact>, ReportError> {
+    // A comparison never writes into the runs it reads.
+    if let Some(run) = [&c.a, &c.b].into_iter().find(|run| inside(out, run)) {
+        return Err(ReportError::Run(format!(
+            "{}: the comparison's folder is inside the run {}; give --out a folder outside both runs",
+            out.display(),
+            run.display()
+        )));
+    }
     std::fs::create_dir_all(out).map_err(|e| ReportError::File {
         path: out.to_path_buf(),
         message: e.to_string(),
@@ -764,6 +852,31 @@ mod tests {
         let (_, take, better) = measure_of("closed-loop-battery");
         assert_eq!(take(-5.0), 5.0);
         assert_eq!(better, Better::Lower);
+    }
+
+    /// Results too large to square leave no test, and no panic.
+    #[test]
+    fn absurd_results_are_not_tested() {
+        let r = trial_row(
+            ("p", "c", "free-fall", "deg/s"),
+            &[1.7e308, -1.7e308, 1.7e308],
+            &[1.0, 2.0, 3.0],
+        );
+        assert_eq!(r.finding, Finding::NotTested);
+        assert!(r.p.is_nan());
+    }
+
+    /// A folder not made yet is inside a run when its nearest existing
+    /// ancestor is.
+    #[test]
+    fn inside_follows_the_nearest_existing_ancestor() {
+        let run = std::env::temp_dir().join(format!("rig-inside-{}", std::process::id()));
+        std::fs::create_dir_all(run.join("tables")).unwrap();
+        assert!(inside(&run.join("tables/new/x"), &run));
+        assert!(inside(&run, &run));
+        assert!(inside(&run.join("tables/../x.xml"), &run));
+        assert!(!inside(&run.join("../elsewhere"), &run));
+        std::fs::remove_dir_all(run).ok();
     }
 
     /// One trial a side is not a test; identical constant sides are p = 1.

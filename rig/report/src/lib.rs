@@ -117,6 +117,15 @@ pub fn write_junit(dir: &Path, path: &Path) -> Result<JunitFailures, ReportError
     if !dir.join(rig_campaign::record::JOURNAL).is_file() {
         return Err(ReportError::NotARun(dir.to_path_buf()));
     }
+    if compare::inside(path, dir) {
+        return Err(ReportError::File {
+            path: path.to_path_buf(),
+            message: format!(
+                "inside the run directory {}, whose files it could overwrite; give a file outside it",
+                dir.display()
+            ),
+        });
+    }
     let journal = journal(dir)?;
     let claims = limits::run_claims(dir).map_err(ReportError::Run)?;
     let text = junit::junit_xml(dir, &journal, &claims);

@@ -23,6 +23,28 @@ const RPM: f64 = 2.0 * std::f64::consts::PI / 60.0;
 pub struct LabJudge;
 
 impl Judge for LabJudge {
+    fn refuse(&self, campaign: &Campaign) -> Result<(), String> {
+        let claims = crate::paper::parse_claims(crate::paper::PAPER).map_err(|e| e.to_string())?;
+        for limit in &campaign.claim_limits {
+            if let ClaimSet::Ids(ids) = &limit.claims {
+                for id in ids {
+                    if !claims.iter().any(|c| &c.id == id) {
+                        let mut known: Vec<&str> = claims.iter().map(|c| c.id.as_str()).collect();
+                        known.sort_unstable();
+                        return Err(format!(
+                            "{}:{}: limit claims {:?}: no such claim in the paper's claims; they are {}",
+                            campaign.source.display(),
+                            limit.at,
+                            rig_campaign::plan::shown(id),
+                            known.join(", ")
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     fn check(&self, dir: &Path, campaign: &Campaign, journal: &Journal) -> Vec<LimitChecked> {
         let mut out = Vec::new();
         for protocol in &campaign.protocols {

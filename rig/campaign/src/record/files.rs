@@ -25,6 +25,26 @@ fn rebuild(path: &str, journal: &Journal, campaign: &Campaign) -> Option<Vec<u8>
     })
 }
 
+/// Check every data file of the run in `dir` against its journaled hash
+/// without changing anything (for readers such as `rig compare`): says
+/// which are missing or changed.
+pub fn verify(dir: &Path, journal: &Journal) -> Result<(), String> {
+    let mut wrong = Vec::new();
+    for (line, file) in journal.files() {
+        let state = match std::fs::read(dir.join(&file.path)) {
+            Ok(bytes) if sha256_hex(&bytes) == file.sha256 => continue,
+            Ok(_) => "has changed since it was written",
+            Err(_) => "is missing",
+        };
+        wrong.push(format!("{} {state} (journal line {line})", file.path));
+    }
+    if wrong.is_empty() {
+        Ok(())
+    } else {
+        Err(wrong.join("; "))
+    }
+}
+
 /// Check every data file of the run in `dir`; returns a note for each one
 /// rebuilt, or says which cannot be and why.
 pub fn check(dir: &Path, journal: &Journal, campaign: &Campaign) -> Result<Vec<String>, String> {
