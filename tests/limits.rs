@@ -362,10 +362,9 @@ fn validate_junit(test: &str, file: &Path) {
     );
 }
 
-#[test]
-fn a_campaign_inside_every_limit_exits_0_and_journals_each_check() {
-    let dir = scratch("limits-held");
-    let file = held(&dir);
+/// `rig run FILE --out DIR/runs --junit DIR/junit.xml`: exit code, output,
+/// and the JUnit file's path.
+fn run_with_junit(dir: &Path, file: &Path) -> (i32, String, String, PathBuf) {
     let junit = dir.join("junit.xml");
     let (code, stdout, stderr) = rig(&[
         "run",
@@ -375,6 +374,13 @@ fn a_campaign_inside_every_limit_exits_0_and_journals_each_check() {
         "--junit",
         junit.to_str().unwrap(),
     ]);
+    (code, stdout, stderr, junit)
+}
+
+#[test]
+fn a_campaign_inside_every_limit_exits_0_and_journals_each_check() {
+    let dir = scratch("limits-held");
+    let (code, stdout, stderr, junit) = run_with_junit(&dir, &held(&dir));
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let run = only_dir(&dir.join("runs"));
     let checks = checks(&run);
@@ -432,16 +438,7 @@ fn a_campaign_inside_every_limit_exits_0_and_journals_each_check() {
 #[test]
 fn a_campaign_outside_every_limit_exits_1_and_names_each_breach() {
     let dir = scratch("limits-breached");
-    let file = breached(&dir);
-    let junit = dir.join("junit.xml");
-    let (code, stdout, stderr) = rig(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        dir.join("runs").to_str().unwrap(),
-        "--junit",
-        junit.to_str().unwrap(),
-    ]);
+    let (code, stdout, stderr, junit) = run_with_junit(&dir, &breached(&dir));
     assert_eq!(code, 1, "{stdout}\n{stderr}");
     let run = only_dir(&dir.join("runs"));
     let checks = checks(&run);
