@@ -13,6 +13,7 @@ pub mod dynamics;
 pub mod kinematics;
 pub mod legs;
 pub mod motor;
+pub mod ode;
 pub mod params;
 pub mod studies;
 

@@ -1,0 +1,618 @@
+//! An embedded explicit Runge–Kutta pair with error control, dense output
+//! and event location (issue 18): Dormand and Prince's 5(4) pair as Hairer,
+//! Nørsett and Wanner give it (DOPRI5: FSAL, so six evaluations of the
+//! right-hand side a step; a PI step-size controller; a fourth-order
+//! interpolant over each accepted step). The state is a fixed-size array,
+//! so a step allocates nothing and the right-hand side is inlined.
+//!
+//! Events are the switches of the model (stick and slide, the motor
+//! curve's kink, a tail stop): functions of time and state whose sign
+//! change inside an accepted step is located by the Illinois method on the
+//! interpolant, after which the step is redone to the event's time so the
+//! state there has the method's full order. The caller then changes what
+//! the right-hand side does and goes on (`restart`). Times the caller must
+//! stop at (the firmware's 1 ms ticks) are not events: `advance_to` lands on
+//! them exactly by shortening the last step. No crate was found with all of
+//! this on fixed-size state at this cost (the survey is in the issue's
+//! notes); this sits under `dynamics`, which does not use it yet.
+
+/// Tolerances of the local error, per component: `atol + rtol·|y|`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+}
+
+/// Why `advance_to` returned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stop {
+    /// It reached the time it was asked to reach.
+    Reached,
+    /// Event `index` changed sign; the integrator stands at its time.
+    Event {
+        /// Which event function.
+        index: usize,
+        /// When.
+        t: f64,
+    },
+}
+
+/// What stopped the integration short.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OdeError {
+    /// The step size fell below what the time's precision can resolve.
+    StepTooSmall {
+        /// Where.
+        t: f64,
+    },
+    /// The right-hand side gave a value that is not finite.
+    NotFinite {
+        /// Where.
+        t: f64,
+    },
+}
+
+impl std::fmt::Display for OdeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            OdeError::StepTooSmall { t } => write!(f, "the step size fell to nothing at t = {t} s"),
+            OdeError::NotFinite { t } => write!(f, "the state is not finite at t = {t} s"),
+        }
+    }
+}
+
+impl std::error::Error for OdeError {}
+
+/// Counts, for benchmarks and tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Evaluations of the right-hand side.
+    pub evaluations: u64,
+    /// Steps accepted.
+    pub accepted: u64,
+    /// Steps rejected by the error test.
+    pub rejected: u64,
+}
+
+// The Dormand–Prince 5(4) tableau (Hairer, Nørsett & Wanner, Solving ODEs I,
+// table 5.2) and the coefficients of its dense output (ibid., eq. 6.12 as
+// coded in dopri5.f).
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+// The step-size controller (dopri5.f's defaults): PI with beta 0.04.
+const SAFETY: f64 = 0.9;
+const BETA: f64 = 0.04;
+const EXPONENT: f64 = 0.2 - BETA * 0.75;
+const MOST_SHRINK: f64 = 0.2;
+const MOST_GROWTH: f64 = 10.0;
+
+/// The Dormand–Prince 5(4) integrator of an `N`-dimensional system.
+#[derive(Debug, Clone)]
+pub struct Dopri5<const N: usize> {
+    t: f64,
+    y: [f64; N],
+    h: f64,
+    h_max: f64,
+    tolerance: Tolerance,
+    /// The derivative at (t, y), valid unless a restart is due.
+    k1: [f64; N],
+    k1_valid: bool,
+    /// Error of the last accepted step, for the PI controller.
+    error_before: f64,
+    /// Whether the integrator stands where an event was just located: a
+    /// crossing of (nearly) no time after it is that event's own residue.
+    at_event: bool,
+    counts: Counts,
+}
+
+/// One step's stages and result, before it is accepted.
+struct Trial<const N: usize> {
+    y1: [f64; N],
+    k: [[f64; N]; 7],
+    error: f64,
+}
+
+impl<const N: usize> Dopri5<N> {
+    /// An integrator at `(t, y)` with a first step of `h` (shrunk at once if
+    /// the error test wants) and steps never longer than `h_max`.
+    pub fn new(t: f64, y: [f64; N], h: f64, h_max: f64, tolerance: Tolerance) -> Self {
+        Dopri5 {
+            t,
+            y,
+            h: h.min(h_max),
+            h_max,
+            tolerance,
+            k1: [0.0; N],
+            k1_valid: false,
+            error_before: 1e-4,
+            at_event: false,
+            counts: Counts::default(),
+        }
+    }
+
+    /// The time.
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+
+    /// The state.
+    pub fn y(&self) -> &[f64; N] {
+        &self.y
+    }
+
+    /// The step size the next step will try.
+    pub fn step_size(&self) -> f64 {
+        self.h
+    }
+
+    /// Counts so far.
+    pub fn counts(&self) -> Counts {
+        self.counts
+    }
+
+    /// Go on from `y` at the present time after a discontinuity (an event
+    /// handled, a control changed): the stored derivative is stale and the
+    /// controller's memory of the last error no longer applies.
+    pub fn restart(&mut self, y: [f64; N]) {
+        self.y = y;
+        self.k1_valid = false;
+        self.error_before = 1e-4;
+    }
+
+    /// One try of a step of `h` from the present state.
+    fn try_step<F>(&mut self, h: f64, f: &mut F) -> Trial<N>
+    where
+        F: FnMut(f64, &[f64; N], &mut [f64; N]),
+    {
+        let (t, y) = (self.t, self.y);
+        let mut k = [[0.0; N]; 7];
+        k[0] = self.k1;
+        let mut stage = [0.0; N];
+        let mut out = [0.0; N];
+        for i in 0..N {
+            stage[i] = y[i] + h * A21 * k[0][i];
+        }
+        f(t + C2 * h, &stage, &mut out);
+        k[1] = out;
+        for i in 0..N {
+            stage[i] = y[i] + h * (A31 * k[0][i] + A32 * k[1][i]);
+        }
+        f(t + C3 * h, &stage, &mut out);
+        k[2] = out;
+        for i in 0..N {
+            stage[i] = y[i] + h * (A41 * k[0][i] + A42 * k[1][i] + A43 * k[2][i]);
+        }
+        f(t + C4 * h, &stage, &mut out);
+        k[3] = out;
+        for i in 0..N {
+            stage[i] = y[i] + h * (A51 * k[0][i] + A52 * k[1][i] + A53 * k[2][i] + A54 * k[3][i]);
+        }
+        f(t + C5 * h, &stage, &mut out);
+        k[4] = out;
+        for i in 0..N {
+            stage[i] = y[i]
+                + h * (A61 * k[0][i]
+                    + A62 * k[1][i]
+                    + A63 * k[2][i]
+                    + A64 * k[3][i]
+                    + A65 * k[4][i]);
+        }
+        f(t + h, &stage, &mut out);
+        k[5] = out;
+        let mut y1 = [0.0; N];
+        for i in 0..N {
+            y1[i] = y[i]
+                + h * (A71 * k[0][i]
+                    + A73 * k[2][i]
+                    + A74 * k[3][i]
+                    + A75 * k[4][i]
+                    + A76 * k[5][i]);
+        }
+        f(t + h, &y1, &mut out);
+        k[6] = out;
+        self.counts.evaluations += 6;
+        let mut sum = 0.0;
+        for i in 0..N {
+            let e = h
+                * (E1 * k[0][i]
+                    + E3 * k[2][i]
+                    + E4 * k[3][i]
+                    + E5 * k[4][i]
+                    + E6 * k[5][i]
+                    + E7 * k[6][i]);
+            let scale = self.tolerance.atol + self.tolerance.rtol * y[i].abs().max(y1[i].abs());
+            sum += (e / scale) * (e / scale);
+        }
+        let error = (sum / N.max(1) as f64).sqrt();
+        Trial { y1, k, error }
+    }
+
+    /// The state at `t0 + theta·h` of an accepted step from `(t0, y0)`,
+    /// `0 ≤ theta ≤ 1`, from the step's stages (Hairer's dense output).
+    fn interpolate(y0: &[f64; N], trial: &Trial<N>, h: f64, theta: f64) -> [f64; N] {
+        let k = &trial.k;
+        let mut out = [0.0; N];
+        let one = 1.0 - theta;
+        for i in 0..N {
+            let r2 = trial.y1[i] - y0[i];
+            let r3 = h * k[0][i] - r2;
+            let r4 = r2 - h * k[6][i] - r3;
+            let r5 = h
+                * (D1 * k[0][i]
+                    + D3 * k[2][i]
+                    + D4 * k[3][i]
+                    + D5 * k[4][i]
+                    + D6 * k[5][i]
+                    + D7 * k[6][i]);
+            out[i] = y0[i] + theta * (r2 + one * (r3 + theta * (r4 + one * r5)));
+        }
+        out
+    }
+
+    /// Integrate to `t_end`, or to the first sign change of one of the `M`
+    /// event functions `g(t, y)`, whichever comes first. A root exactly at
+    /// the start (the event just handled) does not count again.
+    pub fn advance_to<F, G, const M: usize>(
+        &mut self,
+        t_end: f64,
+        f: &mut F,
+        g: &mut G,
+    ) -> Result<Stop, OdeError>
+    where
+        F: FnMut(f64, &[f64; N], &mut [f64; N]),
+        G: FnMut(f64, &[f64; N]) -> [f64; M],
+    {
+        let mut g_start = g(self.t, &self.y);
+        let mut not_finite = 0;
+        while self.t < t_end {
+            if !self.k1_valid {
+                let y = self.y;
+                f(self.t, &y, &mut self.k1);
+                self.counts.evaluations += 1;
+                self.k1_valid = true;
+            }
+            let left = t_end - self.t;
+            // Land on t_end exactly, without a sliver of a step after it.
+            let (h, last) = if self.h >= left * (1.0 - 1e-12) {
+                (left, true)
+            } else {
+                (self.h, false)
+            };
+            if h <= 4.0 * f64::EPSILON * self.t.abs().max(1e-300) {
+                return Err(OdeError::StepTooSmall { t: self.t });
+            }
+            let trial = self.try_step(h, f);
+            if !trial.error.is_finite() {
+                // A step into a region where the right-hand side blows up:
+                // shrink hard and try again, a bounded number of times.
+                not_finite += 1;
+                if not_finite > 40 || !self.k1.iter().all(|v| v.is_finite()) {
+                    return Err(OdeError::NotFinite { t: self.t });
+                }
+                self.h = h * MOST_SHRINK;
+                self.counts.rejected += 1;
+                continue;
+            }
+            not_finite = 0;
+            let grow = trial.error.powf(EXPONENT);
+            if trial.error > 1.0 {
+                self.counts.rejected += 1;
+                self.h = h / (grow / SAFETY).min(1.0 / MOST_SHRINK);
+                continue;
+            }
+            // Accepted: first, did an event happen inside it?
+            let t0 = self.t;
+            let y0 = self.y;
+            let t1 = t0 + h;
+            let g_end = g(t1, &trial.y1);
+            let residue = 1e-10 * (1.0 + t0.abs());
+            let at_event = self.at_event;
+            let crossing = (0..M)
+                .filter(|&i| changes_sign(g_start[i], g_end[i]))
+                .map(|i| {
+                    let root = illinois(
+                        |theta| g(t0 + theta * h, &Self::interpolate(&y0, &trial, h, theta))[i],
+                        g_start[i],
+                        g_end[i],
+                    );
+                    (i, root)
+                })
+                .filter(|&(_, theta)| !(at_event && theta * h <= residue))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            self.at_event = false;
+            if let Some((index, theta)) = crossing {
+                // Redo the step to the event, for the full order there.
+                let h_event = theta * h;
+                let at = if h_event > 0.0 {
+                    self.try_step(h_event, f).y1
+                } else {
+                    y0
+                };
+                self.t = if theta >= 1.0 { t1 } else { t0 + h_event };
+                self.y = at;
+                self.k1_valid = false;
+                self.at_event = true;
+                self.counts.accepted += 1;
+                return Ok(Stop::Event { index, t: self.t });
+            }
+            self.counts.accepted += 1;
+            self.t = if last { t_end } else { t1 };
+            self.y = trial.y1;
+            self.k1 = trial.k[6];
+            self.k1_valid = true;
+            g_start = g_end;
+            let factor = (grow / self.error_before.powf(BETA) / SAFETY)
+                .clamp(1.0 / MOST_GROWTH, 1.0 / MOST_SHRINK);
+            self.error_before = trial.error.max(1e-4);
+            if !last {
+                self.h = (h / factor).min(self.h_max);
+            }
+        }
+        Ok(Stop::Reached)
+    }
+}
+
+/// Whether an event function went from one side of zero to the other (or
+/// onto it), not counting a start exactly on zero.
+fn changes_sign(before: f64, after: f64) -> bool {
+    before != 0.0 && (after == 0.0 || (before < 0.0) != (after < 0.0))
+}
+
+/// The root in [0, 1] of `g` (with `g(0) = g0`, `g(1) = g1` of opposite
+/// signs) by the Illinois method, to about 1e-13 of the interval.
+fn illinois<G: FnMut(f64) -> f64>(mut g: G, g0: f64, g1: f64) -> f64 {
+    if g1 == 0.0 {
+        return 1.0;
+    }
+    let (mut a, mut b, mut ga, mut gb) = (0.0, 1.0, g0, g1);
+    let mut side = 0;
+    for _ in 0..100 {
+        let c = (a * gb - b * ga) / (gb - ga);
+        let gc = g(c);
+        if gc == 0.0 || (b - a).abs() < 1e-13 {
+            return c;
+        }
+        if (gc < 0.0) == (gb < 0.0) {
+            b = c;
+            gb = gc;
+            if side == -1 {
+                ga /= 2.0;
+            }
+            side = -1;
+        } else {
+            a = c;
+            ga = gc;
+            if side == 1 {
+                gb /= 2.0;
+            }
+            side = 1;
+        }
+    }
+    // The secant end on the far side of the root: the event has happened
+    // there, and not yet at a.
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TIGHT: Tolerance = Tolerance {
+        rtol: 1e-10,
+        atol: 1e-12,
+    };
+
+    fn no_events(_: f64, _: &[f64; 1]) -> [f64; 0] {
+        []
+    }
+
+    /// y' = −y from 1: e^−t. The error at t = 5 stays at the tolerance's
+    /// size, and tightening the tolerance a hundredfold shrinks it.
+    #[test]
+    fn exponential_decay_is_exact_to_the_tolerance() {
+        let mut errors = Vec::new();
+        for rtol in [1e-6, 1e-8, 1e-10] {
+            let tol = Tolerance {
+                rtol,
+                atol: rtol * 1e-2,
+            };
+            let mut s = Dopri5::new(0.0, [1.0], 1e-3, 1.0, tol);
+            let stop = s
+                .advance_to(
+                    5.0,
+                    &mut |_, y: &[f64; 1], d: &mut [f64; 1]| d[0] = -y[0],
+                    &mut no_events,
+                )
+                .unwrap();
+            assert_eq!(stop, Stop::Reached);
+            assert_eq!(s.t(), 5.0, "lands on the end exactly");
+            let error = (s.y()[0] - (-5.0f64).exp()).abs();
+            assert!(
+                error < 100.0 * rtol * (-5.0f64).exp(),
+                "rtol {rtol}: error {error}"
+            );
+            errors.push(error);
+        }
+        assert!(errors[2] < errors[0] / 100.0, "{errors:?}");
+    }
+
+    /// The harmonic oscillator x'' = −x over five periods: cos t and −sin t,
+    /// and far fewer steps than a fixed step of the same accuracy.
+    #[test]
+    fn an_oscillator_keeps_its_phase_over_five_periods() {
+        let mut s = Dopri5::new(0.0, [1.0, 0.0], 1e-3, 1.0, TIGHT);
+        let end = 10.0 * std::f64::consts::PI;
+        s.advance_to(
+            end,
+            &mut |_, y: &[f64; 2], d: &mut [f64; 2]| {
+                d[0] = y[1];
+                d[1] = -y[0];
+            },
+            &mut |_, _: &[f64; 2]| -> [f64; 0] { [] },
+        )
+        .unwrap();
+        assert!((s.y()[0] - 1.0).abs() < 1e-8, "{:?}", s.y());
+        assert!(s.y()[1].abs() < 1e-8, "{:?}", s.y());
+        let c = s.counts();
+        assert!(c.accepted < 2000, "{c:?}");
+        assert_eq!(
+            c.evaluations,
+            1 + 6 * (c.accepted + c.rejected),
+            "FSAL: six a step"
+        );
+    }
+
+    /// The interpolant between steps is of fourth order: mid-step values of
+    /// e^−t are far better than a straight line's (1e-3 here), and halving
+    /// the step divides their error by about 2^5.
+    #[test]
+    fn the_dense_output_is_of_fourth_order_inside_a_step() {
+        let tol = Tolerance {
+            rtol: 1e-8,
+            atol: 1e-10,
+        };
+        let error_at = |h: f64, theta: f64| {
+            let mut s = Dopri5::new(0.0, [1.0], h, h, tol);
+            let mut f = |_: f64, y: &[f64; 1], d: &mut [f64; 1]| d[0] = -y[0];
+            f(0.0, &[1.0], &mut s.k1);
+            s.k1_valid = true;
+            let trial = s.try_step(h, &mut f);
+            let y = Dopri5::<1>::interpolate(&[1.0], &trial, h, theta)[0];
+            (y - (-h * theta).exp()).abs()
+        };
+        for theta in [0.25, 0.5, 0.75] {
+            let (coarse, fine) = (error_at(0.1, theta), error_at(0.05, theta));
+            assert!(coarse < 1e-8, "theta {theta}: {coarse}");
+            assert!(coarse / fine > 16.0, "theta {theta}: {coarse} then {fine}");
+        }
+    }
+
+    /// A ball dropped from 10 m under g: the event y = 0 is located at
+    /// sqrt(2·10/g), the state there is on the ground, and going on after
+    /// a bounce (velocity reversed) gives the next landing at three times
+    /// that time.
+    #[test]
+    fn an_event_is_located_and_the_integration_goes_on_after_it() {
+        let g0 = 9.81;
+        let mut s = Dopri5::new(0.0, [10.0, 0.0], 1e-3, 0.5, TIGHT);
+        let mut f = |_: f64, y: &[f64; 2], d: &mut [f64; 2]| {
+            d[0] = y[1];
+            d[1] = -g0;
+        };
+        let mut ground = |_: f64, y: &[f64; 2]| [y[0]];
+        let fall = (2.0 * 10.0 / g0).sqrt();
+        let stop = s.advance_to(10.0, &mut f, &mut ground).unwrap();
+        match stop {
+            Stop::Event { index: 0, t } => assert!((t - fall).abs() < 1e-10, "{t} against {fall}"),
+            other => panic!("{other:?}"),
+        }
+        assert!(s.y()[0].abs() < 1e-9, "{:?}", s.y());
+        let mut y = *s.y();
+        y[1] = -y[1];
+        s.restart(y);
+        let stop = s.advance_to(10.0, &mut f, &mut ground).unwrap();
+        match stop {
+            Stop::Event { index: 0, t } => {
+                assert!((t - 3.0 * fall).abs() < 1e-9, "{t} against {}", 3.0 * fall)
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Of two events in one step, the earlier is the one reported; and a
+    /// time to stop at (a control tick) is landed on, never stepped over.
+    #[test]
+    fn the_earliest_of_two_events_is_reported_and_stop_times_are_exact() {
+        let mut s = Dopri5::new(0.0, [0.0], 0.5, 1.0, TIGHT);
+        let mut f = |_: f64, _: &[f64; 1], d: &mut [f64; 1]| d[0] = 1.0;
+        let mut g = |_: f64, y: &[f64; 1]| [y[0] - 0.7, y[0] - 0.3];
+        match s.advance_to(1.0, &mut f, &mut g).unwrap() {
+            Stop::Event { index: 1, t } => assert!((t - 0.3).abs() < 1e-12, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        let mut ticks = 0;
+        let mut s = Dopri5::new(0.0, [0.0], 0.01, 1.0, TIGHT);
+        for k in 1..=10 {
+            let tick = k as f64 * 1e-3;
+            assert_eq!(
+                s.advance_to(tick, &mut f, &mut |_, _: &[f64; 1]| -> [f64; 0] { [] })
+                    .unwrap(),
+                Stop::Reached
+            );
+            assert_eq!(s.t(), tick);
+            ticks += 1;
+        }
+        assert_eq!(ticks, 10);
+        assert!((s.y()[0] - 0.01).abs() < 1e-15);
+    }
+
+    /// Standing where an event was located, a state a rounding short of the
+    /// event's surface does not report the same event again; away from an
+    /// event the same crossing is reported.
+    #[test]
+    fn the_residue_of_an_event_just_handled_is_not_reported_again() {
+        let mut f = |_: f64, _: &[f64; 1], d: &mut [f64; 1]| d[0] = 1.0;
+        let mut g = |_: f64, y: &[f64; 1]| [y[0] - 0.3, y[0] - 0.7];
+        let short = 0.3 - 1e-14;
+        let mut s = Dopri5::new(0.3, [short], 0.5, 1.0, TIGHT);
+        s.at_event = true;
+        match s.advance_to(2.0, &mut f, &mut g).unwrap() {
+            Stop::Event { index: 1, t } => assert!((t - 0.7).abs() < 1e-12, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        let mut s = Dopri5::new(0.3, [short], 0.5, 1.0, TIGHT);
+        assert!(matches!(
+            s.advance_to(2.0, &mut f, &mut g).unwrap(),
+            Stop::Event { index: 0, .. }
+        ));
+    }
+
+    /// A right-hand side that is not finite is an error, not a hang.
+    #[test]
+    fn a_state_that_is_not_finite_is_an_error() {
+        let mut s = Dopri5::new(0.0, [1.0], 1e-3, 1.0, TIGHT);
+        let r = s.advance_to(
+            1.0,
+            &mut |_, _: &[f64; 1], d: &mut [f64; 1]| d[0] = f64::NAN,
+            &mut no_events,
+        );
+        assert!(r.is_err(), "{r:?}");
+    }
+}
