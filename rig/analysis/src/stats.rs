@@ -52,10 +52,10 @@ pub fn rms(x: &[f64]) -> f64 {
 }
 
 /// The `p` quantile of Student's t with `df` degrees of freedom.
+/// NaN when `df` is not a positive number (results too large to square
+/// give an infinite or undefined one).
 pub fn t_quantile(p: f64, df: f64) -> f64 {
-    StudentsT::new(0.0, 1.0, df)
-        .expect("positive degrees of freedom")
-        .inverse_cdf(p)
+    StudentsT::new(0.0, 1.0, df).map_or(f64::NAN, |d| d.inverse_cdf(p))
 }
 
 /// The `p` quantile of the standard normal distribution.
@@ -83,9 +83,9 @@ pub struct TTest {
     pub p: f64,
 }
 
+/// NaN when `df` is not a positive number.
 fn two_sided(t: f64, df: f64) -> f64 {
-    let dist = StudentsT::new(0.0, 1.0, df).expect("positive degrees of freedom");
-    2.0 * dist.cdf(-t.abs())
+    StudentsT::new(0.0, 1.0, df).map_or(f64::NAN, |d| 2.0 * d.cdf(-t.abs()))
 }
 
 /// Student's two-sample t-test with pooled variance.

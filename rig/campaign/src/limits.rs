@@ -527,7 +527,7 @@ pub fn validate_limits(
             return Err(cannot(format!(
                 "needs two trials or more of each condition, and the protocol plans {} of {}",
                 c.trials,
-                condition_in_words(c)
+                condition_words(c.leg_hz, c.command_deg, c.method.as_deref())
             )));
         }
         if statistic == Statistic::StopHits && spec.kind() != "closed-loop-battery" {
@@ -550,20 +550,25 @@ pub fn validate_limits(
     Ok(out)
 }
 
-/// A condition in words, for messages: `10 Hz, 60°`, `every trial`.
-fn condition_in_words(c: &PlannedCondition) -> String {
+/// A condition in words, as checks, comparisons and messages name it:
+/// `10 Hz, 60°`, `10 Hz, 90°, tail-closed-loop`, `every trial`.
+pub fn condition_words(
+    leg_hz: Option<f64>,
+    command_deg: Option<f64>,
+    method: Option<&str>,
+) -> String {
     let mut parts = Vec::new();
-    if let Some(hz) = c.leg_hz {
+    if let Some(hz) = leg_hz {
         parts.push(format!("{hz} Hz"));
     }
-    if let Some(deg) = c.command_deg {
+    if let Some(deg) = command_deg {
         parts.push(format!("{deg}°"));
     }
-    if let Some(m) = &c.method {
-        parts.push(m.clone());
+    if let Some(m) = method {
+        parts.push(m.to_string());
     }
     if parts.is_empty() {
-        "its one condition".into()
+        "every trial".into()
     } else {
         parts.join(", ")
     }

@@ -16,7 +16,8 @@ use crate::doc::{self, Block};
 use crate::limits::{fitted_motor, four_digits};
 use crate::{Artifact, ReportError, journal};
 use rig_analysis::stats::{describe, holm, t_quantile, welch_t, z_quantile, z_two_sided};
-use rig_campaign::record::{Journal, TrialDone};
+use rig_campaign::limits::condition_words;
+use rig_campaign::record::Journal;
 use std::path::{Path, PathBuf};
 
 /// The significance level of the comparison, after Holm's correction.
@@ -180,31 +181,12 @@ fn measure_of(kind: &str) -> (&'static str, fn(f64) -> f64, Better) {
     }
 }
 
-/// The condition of a trial, in words (as the report writes it).
-fn condition_words(t: &TrialDone) -> String {
-    let mut parts = Vec::new();
-    if let Some(hz) = t.leg_hz {
-        parts.push(format!("{hz} Hz"));
-    }
-    if let Some(deg) = t.command_deg {
-        parts.push(format!("{deg}°"));
-    }
-    if let Some(m) = &t.method {
-        parts.push(m.clone());
-    }
-    if parts.is_empty() {
-        "every trial".into()
-    } else {
-        parts.join(", ")
-    }
-}
-
 /// Each (protocol, condition) of a run with its kind, unit and values, in
 /// the order the run gave them.
 fn conditions(journal: &Journal) -> Vec<(String, String, String, String, Vec<f64>)> {
     let mut out: Vec<(String, String, String, String, Vec<f64>)> = Vec::new();
     for t in journal.trials() {
-        let condition = condition_words(t);
+        let condition = condition_words(t.leg_hz, t.command_deg, t.method.as_deref());
         let at = out
             .iter()
             .position(|c| c.0 == t.protocol && c.1 == condition);
@@ -270,9 +252,7 @@ fn trial_row(
     if sa.n < 2 || sb.n < 2 {
         return row;
     }
-    let (va, vb) = (sa.sd * sa.sd / sa.n as f64, sb.sd * sb.sd / sb.n as f64);
-    let se = (va + vb).sqrt();
-    let df = (va + vb).powi(2) / (va * va / (sa.n - 1) as f64 + vb * vb / (sb.n - 1) as f64);
+    let se = (sa.sd * sa.sd / sa.n as f64 + sb.sd * sb.sd / sb.n as f64).sqrt();
     // Results too large to square (a damaged or absurd run) leave no test.
     if !(difference.is_finite() && se.is_finite()) {
         return row;
@@ -283,11 +263,12 @@ fn trial_row(
         row.interval = Some((difference, difference));
         return row;
     }
-    if !(df.is_finite() && df > 0.0) {
+    // welch_t is of a − b; the comparison reads B against A. A p-value of
+    // NaN (no distribution for its degrees of freedom) is no test.
+    let test = welch_t(b, a);
+    if test.p.is_nan() {
         return row;
     }
-    // welch_t is of a − b; the comparison reads B against A.
-    let test = welch_t(b, a);
     let half = t_quantile(0.975, test.df) * se;
     let pooled = (((sa.n - 1) as f64 * sa.sd * sa.sd + (sb.n - 1) as f64 * sb.sd * sb.sd)
         / (sa.n + sb.n - 2) as f64)

@@ -10,7 +10,8 @@ use crate::paper::{Claim, Kind, Role, Verdict};
 use rig_analysis::motor_fit::{MotorFit, fit_motor};
 use rig_analysis::stats::{describe, mean_interval, rms};
 use rig_campaign::limits::{
-    ClaimLimit, ClaimSet, Judge, Limit, PlannedCondition, Statistic, planned_conditions,
+    ClaimLimit, ClaimSet, Judge, Limit, PlannedCondition, Statistic, condition_words,
+    planned_conditions,
 };
 use rig_campaign::plan::{Campaign, Protocol};
 use rig_campaign::record::{Journal, LimitChecked, TrialDone};
@@ -64,24 +65,6 @@ impl Judge for LabJudge {
 }
 
 /// A condition in words: `10 Hz, 60°, legs`, or `every trial`.
-fn condition_words(leg_hz: Option<f64>, command_deg: Option<f64>, method: Option<&str>) -> String {
-    let mut parts = Vec::new();
-    if let Some(hz) = leg_hz {
-        parts.push(format!("{hz} Hz"));
-    }
-    if let Some(deg) = command_deg {
-        parts.push(format!("{deg}°"));
-    }
-    if let Some(m) = method {
-        parts.push(m.to_string());
-    }
-    if parts.is_empty() {
-        "every trial".into()
-    } else {
-        parts.join(", ")
-    }
-}
-
 fn same(a: Option<f64>, b: Option<f64>) -> bool {
     match (a, b) {
         (Some(a), Some(b)) => (a - b).abs() < 1e-9,
