@@ -13,7 +13,6 @@ use rig_wire::commands::{Command, StartTelemetry, TailSegment};
 use rig_wire::payload::Payload;
 use rig_wire::xbee::{ApiMode, Frame};
 use std::path::Path;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 fn twin_config() -> TwinConfig {
@@ -59,7 +58,7 @@ fn readback_seconds(baud: u32, samples: u32) -> f64 {
         .unwrap();
     runtime.block_on(async {
         let pty = pty_pair().unwrap();
-        let twin = Arc::new(Mutex::new(twin_with_flash(samples)));
+        let twin = rig_emulator::SharedTwin::new(twin_with_flash(samples));
         let options = ServeOptions {
             pace_baud: Some(baud),
             ..ServeOptions::default()
@@ -89,7 +88,7 @@ fn virtual_time_rate(robot_seconds: u64) -> f64 {
         .unwrap();
     runtime.block_on(async {
         let (host, robot_side) = tokio::io::duplex(1 << 16);
-        let twin = Arc::new(Mutex::new(RobotTwin::new(twin_config())));
+        let twin = rig_emulator::SharedTwin::new(RobotTwin::new(twin_config()));
         tokio::spawn(serve_robot(robot_side, twin, ServeOptions::default()));
         let mut robot = ImageprocRobot::new(
             host,

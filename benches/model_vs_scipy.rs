@@ -20,7 +20,7 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 
 fn rate(p: &RobotParams, mu: f64, step: f64) -> f64 {
     let mut flick = Flick::paper(p);
-    flick.step = step;
+    flick.integration = rig_model::Integration::Fixed(step);
     tail_flick(p, &Ground::coulomb(mu), &flick).mean_yaw_rate / DEG
 }
 

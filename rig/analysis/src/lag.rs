@@ -22,10 +22,8 @@
 //! from the interval's middle would be biased by that fixed phase, and its
 //! t interval blind to it.
 
-use rig_model::{Ground, Inputs, RobotParams, Simulator, State};
+use rig_model::{Ground, Inputs, Integration, RobotParams, Simulator, State};
 
-/// The model's integration step for the response, s.
-const MODEL_STEP_S: f64 = 1e-5;
 /// The response is kept at this spacing, s.
 const RESPONSE_DT_S: f64 = 1e-4;
 /// The fit uses samples from this long before the onset…, s.
@@ -59,8 +57,11 @@ pub struct LagFit {
 /// effort (the flick's direction) starts at rest in the air, tail at
 /// relative angle `psi` (rad).
 pub fn free_fall_response(params: &RobotParams, psi: f64, duration_s: f64) -> Vec<f64> {
-    let mut sim = Simulator::new(*params, State::at_rest(params, 0.0, psi), MODEL_STEP_S);
-    let per = (RESPONSE_DT_S / MODEL_STEP_S).round() as usize;
+    let mut sim = Simulator::with_integration(
+        *params,
+        State::at_rest(params, 0.0, psi),
+        Integration::default(),
+    );
     let n = (duration_s / RESPONSE_DT_S).ceil() as usize + 1;
     let inputs = Inputs {
         tail_effort: -1.0,
@@ -69,9 +70,7 @@ pub fn free_fall_response(params: &RobotParams, psi: f64, duration_s: f64) -> Ve
     let mut out = Vec::with_capacity(n);
     out.push(0.0);
     for _ in 1..n {
-        for _ in 0..per {
-            sim.step(&inputs, &Ground::FREE_FALL);
-        }
+        sim.advance(RESPONSE_DT_S, &inputs, &Ground::FREE_FALL);
         out.push(sim.state().theta_dot.to_degrees());
     }
     out

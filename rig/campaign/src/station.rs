@@ -10,6 +10,7 @@ use crate::fixtures::{
 };
 use crate::location::LineColumn;
 use rig_emulator::{DynoFaults, FaultConfig};
+use rig_model::Integration;
 use rig_wire::{ApiMode, Layout};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -73,6 +74,9 @@ pub enum RobotLocation {
         seed: u64,
         /// Faults to inject.
         faults: FaultConfig,
+        /// How its physics is integrated (`robot.fixed_step_us` for the
+        /// fixed-step reference; adaptive otherwise).
+        integration: Integration,
     },
     /// Through the lab's radio.
     Serial(SerialPort),
@@ -208,6 +212,7 @@ struct RawRobotRole {
     faults: Option<RawRobotFaults>,
     trial_attempts: Option<Spanned<i64>>,
     retry_backoff_s: Option<Spanned<f64>>,
+    fixed_step_us: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -333,6 +338,29 @@ fn located(
     }
 }
 
+/// The twin's integration: adaptive, or with `robot.fixed_step_us` the
+/// fixed-step reference (slow: for checking the adaptive integration). The
+/// step must divide the firmware's 1 ms tick.
+fn integration(
+    check: &Checker,
+    step_us: Option<&Spanned<f64>>,
+) -> Result<Integration, FixtureError> {
+    let Some(step) = step_us else {
+        return Ok(Integration::default());
+    };
+    let v = check.range("robot.fixed_step_us", step, 0.1, true, 100.0)?;
+    let per_tick = 1000.0 / v;
+    if (per_tick - per_tick.round()).abs() > 1e-9 {
+        return Err(check.invalid(
+            step.span(),
+            format!(
+                "robot.fixed_step_us = {v} does not divide the firmware's 1 ms tick: give 1000 µs over a whole number (1, 2, 5, 10, …)"
+            ),
+        ));
+    }
+    Ok(Integration::Fixed(v * 1e-6))
+}
+
 fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotRole, FixtureError> {
     let location = match raw.kind.get_ref().as_str() {
         "emulated" => {
@@ -364,11 +392,20 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
             RobotLocation::Emulated {
                 seed: raw.seed.unwrap_or(1),
                 faults,
+                integration: integration(check, raw.fixed_step_us.as_ref())?,
             }
         }
-        "serial" => RobotLocation::Serial(serial(
-            check, "robot", &raw.kind, &raw.port, &raw.baud, 57600,
-        )?),
+        "serial" => {
+            if let Some(step) = &raw.fixed_step_us {
+                return Err(check.invalid(
+                    step.span(),
+                    "robot.fixed_step_us is for an emulated robot: a robot on a serial port has no integrator; remove it".to_string(),
+                ));
+            }
+            RobotLocation::Serial(serial(
+                check, "robot", &raw.kind, &raw.port, &raw.baud, 57600,
+            )?)
+        }
         other => {
             return Err(check.invalid(
                 raw.kind.span(),

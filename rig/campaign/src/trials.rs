@@ -16,7 +16,7 @@ use rig_emulator::serve::SharedTwin;
 use rig_emulator::{Environment, RobotTwin, ServeOptions, TwinConfig, serve_robot};
 use rig_wire::commands::{SetPidGains, SetSteeringGains, TailSegment};
 use rig_wire::{Layout, Sample};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// A robot driver over whatever stream the station gives.
@@ -95,12 +95,17 @@ impl<'a> Bench<'a> {
     pub async fn robot(&mut self, seed: u64, attempt: u32) -> Result<TrialRobot, RunError> {
         let role = self.role()?;
         match &role.location {
-            RobotLocation::Emulated { seed: own, faults } => {
+            RobotLocation::Emulated {
+                seed: own,
+                faults,
+                integration,
+            } => {
                 let mut config =
                     TwinConfig::new(role.robot.params, role.robot.twin, role.layout.clone());
                 config.address = role.address;
+                config.integration = *integration;
                 config.seed = own ^ seed;
-                let twin = Arc::new(Mutex::new(RobotTwin::new(config)));
+                let twin = SharedTwin::new(RobotTwin::new(config));
                 let (host, radio) = tokio::io::duplex(1 << 16);
                 let options = ServeOptions {
                     api_mode: role.api_mode,

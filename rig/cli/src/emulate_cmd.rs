@@ -343,6 +343,7 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         faults,
         fault_seed: None,
         line_baud: args.baud,
+        every_tick: false,
     };
     let what = format!(
         "{} at address 0x{:04X} (API mode {}, {} baud{}, seed {})",
@@ -383,7 +384,7 @@ fn robot(args: RobotArgs) -> Result<ExitCode> {
         }
     };
     serve_on_pty(&what, true, move |master, path| async move {
-        let twin = Arc::new(Mutex::new(twin));
+        let twin = rig_emulator::SharedTwin::new(twin);
         if let Some(file) = sent_log {
             tokio::spawn(write_sent_log(twin.clone(), file));
         }

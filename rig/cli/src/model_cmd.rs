@@ -93,9 +93,11 @@ pub struct StudyArgs {
     /// example one fitted from a dynamometer sweep).
     #[arg(long)]
     motor: Option<PathBuf>,
-    /// Integration step in seconds.
-    #[arg(long, default_value_t = rig_model::dynamics::DEFAULT_STEP)]
-    step: f64,
+    /// Integrate by fixed RK4 steps of this size, in seconds (the reference
+    /// the adaptive integration is checked against). Without it: adaptive
+    /// Dormand–Prince steps, every switch located as an event.
+    #[arg(long)]
+    step: Option<f64>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -125,15 +127,18 @@ pub fn run(cmd: ModelCommand) -> Result<ExitCode> {
 }
 
 fn load(args: &StudyArgs) -> Result<(Robot, Flick)> {
-    if !(args.step > 0.0 && args.step <= 1e-3) {
+    if let Some(step) = args.step
+        && !(step > 0.0 && step <= 1e-3)
+    {
         anyhow::bail!(
-            "--step {} is out of range: give an integration step in seconds, above 0 and at most 0.001",
-            args.step
+            "--step {step} is out of range: give an integration step in seconds, above 0 and at most 0.001",
         );
     }
     let robot = load_robot(&args.robot, args.motor.as_deref()).context("loading the robot")?;
     let mut flick = Flick::paper(&robot.params);
-    flick.step = args.step;
+    if let Some(step) = args.step {
+        flick.integration = rig_model::Integration::Fixed(step);
+    }
     Ok((robot, flick))
 }
 
@@ -147,14 +152,14 @@ fn check_mu(mu: f64) -> Result<Ground> {
 /// The heading every table opens with: what was simulated, on what.
 fn preamble(title: &str, robot: &Robot, flick: &Flick, mu: &str) -> String {
     format!(
-        "{title}\nrobot: {} ({}), motor: {} ({})\nflick: {:.0} ms of full tail effort from the tail's stop at {:.1}°, step {} µs; friction: {mu}\n\n",
+        "{title}\nrobot: {} ({}), motor: {} ({})\nflick: {:.0} ms of full tail effort from the tail's stop at {:.1}°, {}; friction: {mu}\n\n",
         robot.name,
         robot.source.display(),
         robot.motor.name,
         robot.motor.source.display(),
         flick.duration * 1e3,
         flick.start_psi / DEG,
-        flick.step * 1e6,
+        flick.integration,
     )
 }
 

@@ -12,7 +12,8 @@
 //! - [`tracker`]: a camera over the twin's floor: the body's pose filmed at a
 //!   frame rate with noise and latency, marked at the sync event.
 //! - [`serve`]: the loop that runs both on a byte stream at 1 kHz, in real
-//!   or virtual (paused tokio) time, pacing output to the baud rate.
+//!   or virtual (paused tokio) time, pacing output to the baud rate, and
+//!   waking only when something is due on the link.
 
 pub mod dyno;
 pub mod faults;
@@ -20,10 +21,13 @@ pub mod radio;
 pub mod registers;
 pub mod robot;
 pub mod serve;
+mod shared;
 pub mod tracker;
 
 pub use dyno::{DynoFaults, DynoTwin, DynoTwinConfig, serve_dyno};
 pub use faults::FaultConfig;
 pub use radio::{Radio, RadioIdentity};
 pub use robot::{BodyPose, Environment, GroundModel, RobotTwin, TwinConfig};
-pub use serve::{ClientEvents, Clients, ServeOptions, serve_robot, serve_robot_to_clients};
+pub use serve::{
+    ClientEvents, Clients, ServeOptions, SharedTwin, serve_robot, serve_robot_to_clients,
+};

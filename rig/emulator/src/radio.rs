@@ -206,6 +206,19 @@ impl Radio {
         self.line.iter().map(Vec::len).sum()
     }
 
+    /// The earliest robot time (ms) at which the radio has something to do
+    /// without new bytes from the host: bytes waiting for the line (now),
+    /// a frame in the air landing, a partial frame from the host given up.
+    /// `None`: nothing until the host sends.
+    pub fn next_due_ms(&self, now_ms: u64) -> Option<u64> {
+        if !self.line.is_empty() {
+            return Some(now_ms);
+        }
+        let landing = self.air.iter().map(|(at, _)| *at).min();
+        let given_up = (self.decoder.pending() > 0).then(|| self.last_from_host_ms + FRAME_GAP_MS);
+        landing.into_iter().chain(given_up).min()
+    }
+
     /// The host went away: what was on its way to it is gone, and so is any
     /// partial frame from it.
     pub fn client_left(&mut self) {

@@ -3,18 +3,26 @@
 //! hours of robot time in seconds, and a real one runs in real time), bytes
 //! from the host go through the radio to the twin, and the twin's replies go
 //! back, paced to the baud rate when asked.
+//!
+//! The loop does not wake every millisecond: while neither the twin nor the
+//! radio has anything due for the link it sleeps to the next tick that
+//! does (or to the host's next bytes) and runs the ticks in between then,
+//! the twin's alone ([`SharedTwin`] catches them up for anyone else who
+//! looks). What goes on the link, and when, is what a wake-up every
+//! millisecond gives ([`ServeOptions::every_tick`], and the test that
+//! compares the two).
 
 use crate::faults::FaultConfig;
 use crate::radio::{Radio, RadioIdentity};
 use crate::robot::RobotTwin;
+pub use crate::shared::SharedTwin;
+use crate::shared::ticks_due;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rig_wire::xbee::ApiMode;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::sync::{mpsc, watch};
-use tokio::time::MissedTickBehavior;
 
 /// How to serve.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,6 +41,10 @@ pub struct ServeOptions {
     pub line_baud: u32,
     /// Who the radios say they are.
     pub identity: RadioIdentity,
+    /// Wake every millisecond, not only when something is due on the link:
+    /// the same bytes at the same times, slower. For the test that shows
+    /// it.
+    pub every_tick: bool,
 }
 
 impl Default for ServeOptions {
@@ -44,6 +56,7 @@ impl Default for ServeOptions {
             fault_seed: None,
             line_baud: 57600,
             identity: RadioIdentity::default(),
+            every_tick: false,
         }
     }
 }
@@ -71,10 +84,6 @@ pub struct Clients {
     pub closes: u64,
 }
 
-/// A shared twin: `serve_robot` runs it; its owner may look at it (and move
-/// the robot about) at any time.
-pub type SharedTwin = Arc<Mutex<RobotTwin>>;
-
 /// Resolves when `watch` changes; never without one, or once it can change
 /// no more.
 async fn changed<T>(watch: &mut Option<watch::Receiver<T>>) {
@@ -95,6 +104,103 @@ fn drop_stale(
     while line_out.try_recv().is_ok() {}
     if let Some(discard) = discard {
         discard();
+    }
+}
+
+/// The serve loop's side of the link: the radio, the line's pacing, and
+/// how many of the control loop's ticks it has done its part of.
+struct LinkClock {
+    radio: Radio,
+    /// Bytes the line may still send (pacing), when paced.
+    credit: f64,
+    bytes_per_ms: Option<f64>,
+    /// Read-back bytes the firmware keeps queued at its radio.
+    in_flight: usize,
+    /// The reset fault's time, ms, until it has happened.
+    reset_after_ms: Option<u64>,
+    /// Ticks whose radio work is done.
+    io_ticks: u64,
+}
+
+impl LinkClock {
+    /// The first tick from `io_ticks` on that may have something for the
+    /// link without new bytes from the host: what the twin and the radio
+    /// have due, and the reset fault. The twin's clock reads `k + 1` in
+    /// tick `k`, so a thing due at clock `c` falls in tick `c − 1`.
+    fn next_due_tick(&self, twin: &RobotTwin) -> u64 {
+        let clock = self.io_ticks;
+        let due = [
+            twin.next_due_ms(),
+            self.radio.next_due_ms(clock),
+            self.reset_after_ms,
+        ];
+        // Nothing due: an hour on, and again then.
+        let tick = due
+            .into_iter()
+            .flatten()
+            .map(|at| at.saturating_sub(1))
+            .min()
+            .unwrap_or(clock + 3_600_000);
+        tick.max(self.io_ticks)
+    }
+
+    /// Do the link's part of every tick before `due` (running the twin's
+    /// tick first where nobody has yet): what the radio delivers late, the
+    /// reset fault, replies, the read-back, the line. Returns the bytes for
+    /// the line.
+    fn run_to(&mut self, due: u64, twin: &SharedTwin) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        let mut served = twin.lock_served();
+        while self.io_ticks < due {
+            let tick = self.io_ticks + 1;
+            served.run_ticks_to(tick);
+            self.io_ticks = tick;
+            let t = &mut served.twin;
+            let now = t.clock_ms();
+            for payload in self.radio.poll(now) {
+                t.handle(&payload);
+            }
+            if self.reset_after_ms.is_some_and(|at| now >= at) {
+                self.reset_after_ms = None;
+                t.power_cycle();
+            }
+            for reply in t.take_replies() {
+                self.radio.to_host(&reply, now);
+            }
+            while self.radio.backlog() < self.in_flight {
+                let Some(packet) = t.next_readback_packet() else {
+                    break;
+                };
+                self.radio.to_host_acknowledged(&packet, now);
+            }
+            // Commands that waited for the read-back may have answered.
+            for reply in t.take_replies() {
+                self.radio.to_host(&reply, now);
+            }
+            if let Some(rate) = self.bytes_per_ms {
+                self.credit += rate;
+            }
+            bytes.extend(self.take_for_line(now));
+        }
+        bytes
+    }
+
+    /// What the line may carry now, within the pace.
+    fn take_for_line(&mut self, now: u64) -> Vec<u8> {
+        let budget = match self.bytes_per_ms {
+            None => usize::MAX,
+            Some(_) => self.credit.floor() as usize,
+        };
+        let bytes = self.radio.take_for_line(budget, now);
+        if let Some(rate) = self.bytes_per_ms {
+            self.credit -= bytes.len() as f64;
+            if self.radio.ready() == 0 {
+                // An idle line (frames still in the air leave it idle)
+                // saves up no more than a tick's worth.
+                self.credit = self.credit.min(rate);
+            }
+        }
+        bytes
     }
 }
 
@@ -137,7 +243,7 @@ where
         (t.config().address, t.config().seed)
     };
     let rng = ChaCha8Rng::seed_from_u64(options.fault_seed.unwrap_or(seed) ^ 0x5241_4449_4F00);
-    let mut radio = Radio::new(options.api_mode, address, options.faults, rng)
+    let radio = Radio::new(options.api_mode, address, options.faults, rng)
         .with_identity(&options.identity)
         .with_baud(options.line_baud);
     // The firmware hands the radio the next read-back packet while fewer
@@ -199,28 +305,53 @@ where
         }
     });
     let bytes_per_ms = options.pace_baud.map(|b| f64::from(b) / 10.0 / 1000.0);
-    let mut credit = 0.0_f64;
-    let mut reset_done = false;
-    let mut ticker = tokio::time::interval(Duration::from_millis(1));
-    ticker.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    let mut link = LinkClock {
+        radio,
+        credit: 0.0,
+        bytes_per_ms,
+        in_flight,
+        reset_after_ms: options.faults.reset_after.map(|at| at.as_millis() as u64),
+        io_ticks: 0,
+    };
+    let epoch = tokio::time::Instant::now();
+    {
+        let mut served = twin.lock_served();
+        served.epoch = Some(epoch);
+        served.ticks = 0;
+    }
     let mut buf = vec![0u8; 4096];
     let result = loop {
+        // The next tick that may have something for the link; the ticks
+        // before it are the twin's alone and run when anything next wakes.
+        let next = if options.every_tick {
+            link.io_ticks
+        } else {
+            link.next_due_tick(&twin.lock_served().twin)
+        };
+        let wake = epoch + Duration::from_millis(next);
         // Biased, not random: in virtual time the same run must be the
         // same bytes in the same order, every time.
-        tokio::select! {
+        let bytes = tokio::select! {
             biased;
             read = reader.read(&mut buf) => match read {
                 Ok(0) => break Ok(()),
                 Ok(n) => {
                     present = true;
-                    let mut t = twin.lock().expect("twin lock");
+                    // The firmware's loop up to this millisecond first, this
+                    // millisecond's tick included; then the command.
+                    let due = ticks_due(epoch, tokio::time::Instant::now());
+                    let mut bytes = link.run_to(due, &twin);
+                    let mut served = twin.lock_served();
+                    let t = &mut served.twin;
                     let now = t.clock_ms();
-                    for payload in radio.from_host(&buf[..n], now) {
+                    for payload in link.radio.from_host(&buf[..n], now) {
                         t.handle(&payload);
                     }
                     for reply in t.take_replies() {
-                        radio.to_host(&reply, now);
+                        link.radio.to_host(&reply, now);
                     }
+                    bytes.extend(link.take_for_line(now));
+                    bytes
                 }
                 Err(e) => break Err(e),
             },
@@ -229,53 +360,15 @@ where
                 present = now.present;
                 if now.closes != closes {
                     closes = now.closes;
-                    radio.client_left();
+                    link.radio.client_left();
                 }
+                let clock = twin.lock_served().twin.clock_ms();
+                link.take_for_line(clock)
             }
-            _ = ticker.tick() => {
-                let mut t = twin.lock().expect("twin lock");
-                t.tick();
-                let now = t.clock_ms();
-                for payload in radio.poll(now) {
-                    t.handle(&payload);
-                }
-                if let Some(at) = options.faults.reset_after
-                    && !reset_done
-                    && now >= at.as_millis() as u64
-                {
-                    reset_done = true;
-                    t.power_cycle();
-                }
-                for reply in t.take_replies() {
-                    radio.to_host(&reply, now);
-                }
-                while radio.backlog() < in_flight {
-                    let Some(packet) = t.next_readback_packet() else { break };
-                    radio.to_host_acknowledged(&packet, now);
-                }
-                // Commands that waited for the read-back may have answered.
-                for reply in t.take_replies() {
-                    radio.to_host(&reply, now);
-                }
-                if let Some(rate) = bytes_per_ms {
-                    credit += rate;
-                }
+            () = tokio::time::sleep_until(wake) => {
+                link.run_to(ticks_due(epoch, tokio::time::Instant::now()), &twin)
             }
-        }
-        let now = twin.lock().expect("twin lock").clock_ms();
-        let budget = match bytes_per_ms {
-            None => usize::MAX,
-            Some(_) => credit.floor() as usize,
         };
-        let bytes = radio.take_for_line(budget, now);
-        if let Some(rate) = bytes_per_ms {
-            credit -= bytes.len() as f64;
-            if radio.ready() == 0 {
-                // An idle line (frames still in the air leave it idle)
-                // saves up no more than a tick's worth.
-                credit = credit.min(rate);
-            }
-        }
         // A host that stops reading overflows the line, as a UART would;
         // with no client, the bytes are lost.
         if present && !bytes.is_empty() && line.try_send(bytes).is_err() && line.is_closed() {

@@ -3,17 +3,16 @@
 //! lost frames and corrupted bytes, and a robot that says nothing.
 
 use rig_devices::{ImageprocRobot, Robot, RobotLink};
-use rig_emulator::{FaultConfig, RobotTwin, ServeOptions, TwinConfig, serve_robot};
+use rig_emulator::{FaultConfig, RobotTwin, ServeOptions, SharedTwin, TwinConfig, serve_robot};
 use rig_wire::Layout;
 use rig_wire::commands::{
     MoveKind, MoveSegment, PidGains, SetPidGains, SetSteeringGains, TailSegment,
 };
 use std::path::Path;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::io::DuplexStream;
 
-type Shared = Arc<Mutex<RobotTwin>>;
+type Shared = SharedTwin;
 
 fn twin_config(seed: u64) -> TwinConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
@@ -29,7 +28,7 @@ fn twin_config(seed: u64) -> TwinConfig {
 
 fn connect(faults: FaultConfig, seed: u64) -> (ImageprocRobot<DuplexStream>, Shared) {
     let (host, robot_side) = tokio::io::duplex(1 << 16);
-    let twin = Arc::new(Mutex::new(RobotTwin::new(twin_config(seed))));
+    let twin = SharedTwin::new(RobotTwin::new(twin_config(seed)));
     let options = ServeOptions {
         faults,
         ..ServeOptions::default()

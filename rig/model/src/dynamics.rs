@@ -39,7 +39,10 @@
 //!   angular momentum and reverses the relative speed times the restitution.
 //!
 //! Within a step the contact state is fixed and the smooth equations are
-//! integrated by classical Runge–Kutta (RK4) at the step size handed in.
+//! integrated by classical Runge–Kutta (RK4) at the step size handed in
+//! ([`Simulator::step`], the reference), or by the adaptive Dormand–Prince
+//! pair with every switch located as an event ([`Simulator::advance`], in
+//! `adaptive`, what the twin and the studies use).
 
 use crate::params::{GRAVITY, RobotParams};
 
@@ -155,8 +158,49 @@ impl Ground {
     }
 
     /// Whether the feet slide before any yaw (no stiction).
-    fn feet_sliding(&self) -> bool {
+    pub(crate) fn feet_sliding(&self) -> bool {
         self.slip_speed > 0.0
+    }
+}
+
+/// A compliant link between the body and the ground: a standing robot's
+/// hip flexures. A torsional spring and damper pull the body towards the
+/// anchor (the feet's yaw); the moment is capped by what the feet's friction
+/// holds, and past the cap the feet slide, the anchor going with them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tether {
+    /// Yaw stiffness, N·m/rad.
+    pub stiffness: f64,
+    /// Yaw damping, N·m·s/rad.
+    pub damping: f64,
+    /// The most moment the feet's friction holds, N·m.
+    pub limit: f64,
+    /// Yaw of the feet, rad.
+    pub anchor: f64,
+}
+
+impl Tether {
+    /// The spring and damper's moment on the body at yaw `theta` and rate
+    /// `theta_dot`, before the cap.
+    pub(crate) fn spring(&self, theta: f64, theta_dot: f64) -> f64 {
+        -self.stiffness * (theta - self.anchor) - self.damping * theta_dot
+    }
+
+    /// Where the anchor is while the feet slide with the moment at `moment`.
+    pub(crate) fn sliding_anchor(&self, moment: f64, theta: f64, theta_dot: f64) -> f64 {
+        theta + (moment + self.damping * theta_dot) / self.stiffness
+    }
+
+    /// The moment on the body (N·m) at `theta` and `theta_dot`, the anchor
+    /// moved if the feet slip: the rule a fixed step applies at its start.
+    pub fn moment(&mut self, theta: f64, theta_dot: f64) -> f64 {
+        let spring = self.spring(theta, theta_dot);
+        if spring.abs() <= self.limit {
+            return spring;
+        }
+        let m = self.limit.copysign(spring);
+        self.anchor = self.sliding_anchor(m, theta, theta_dot);
+        m
     }
 }
 
@@ -257,16 +301,16 @@ impl State {
 
 /// The continuous part of the state that RK4 integrates.
 #[derive(Debug, Clone, Copy)]
-struct Smooth {
-    theta: f64,
-    phi: f64,
-    theta_dot: f64,
-    phi_dot: f64,
-    motor_work: f64,
+pub(crate) struct Smooth {
+    pub(crate) theta: f64,
+    pub(crate) phi: f64,
+    pub(crate) theta_dot: f64,
+    pub(crate) phi_dot: f64,
+    pub(crate) motor_work: f64,
 }
 
 impl Smooth {
-    fn of(s: &State) -> Self {
+    pub(crate) fn of(s: &State) -> Self {
         Smooth {
             theta: s.theta,
             phi: s.phi,
@@ -289,28 +333,31 @@ impl Smooth {
 
 /// Mass matrix entries at one relative angle.
 #[derive(Debug, Clone, Copy)]
-struct MassMatrix {
-    m11: f64,
-    m12: f64,
-    m22: f64,
+pub(crate) struct MassMatrix {
+    pub(crate) m11: f64,
+    pub(crate) m12: f64,
+    pub(crate) m22: f64,
     /// `k b l sin ψ`, the coefficient of the velocity terms.
-    coupling_sin: f64,
+    pub(crate) coupling_sin: f64,
 }
 
 impl MassMatrix {
-    fn sum(&self) -> f64 {
+    pub(crate) fn sum(&self) -> f64 {
         self.m11 + 2.0 * self.m12 + self.m22
     }
 }
 
-/// Integrates the tail–body system with a fixed step.
+/// Integrates the tail–body system: by fixed steps ([`Simulator::step`]) or
+/// adaptively with events ([`Simulator::advance`]).
 #[derive(Debug, Clone)]
 pub struct Simulator {
-    params: RobotParams,
-    step: f64,
-    state: State,
-    reduced_mass: f64,
-    normal_moment_arm: f64,
+    pub(crate) params: RobotParams,
+    pub(crate) step: f64,
+    pub(crate) state: State,
+    pub(crate) reduced_mass: f64,
+    pub(crate) normal_moment_arm: f64,
+    pub(crate) tether: Option<Tether>,
+    pub(crate) adaptive: crate::adaptive::AdaptiveState,
 }
 
 impl Simulator {
@@ -323,6 +370,8 @@ impl Simulator {
             params,
             step,
             state: initial,
+            tether: None,
+            adaptive: crate::adaptive::AdaptiveState::new(step),
         }
     }
 
@@ -346,7 +395,22 @@ impl Simulator {
     /// Go on from the current state with other parameters (a trial's
     /// battery voltage, say).
     pub fn set_params(&mut self, params: RobotParams) {
+        let (tether, adaptive) = (self.tether, self.adaptive.clone());
         *self = Simulator::new(params, self.state, self.step);
+        self.tether = tether;
+        self.adaptive = adaptive;
+    }
+
+    /// Link the body to the ground by `tether` (a standing robot's
+    /// flexures), or free it with `None`.
+    pub fn set_tether(&mut self, tether: Option<Tether>) {
+        self.tether = tether;
+        self.adaptive.tether_slip = None;
+    }
+
+    /// The tether, with its anchor where the integration left it.
+    pub fn tether(&self) -> Option<Tether> {
+        self.tether
     }
 
     /// The integration step, s.
@@ -354,7 +418,7 @@ impl Simulator {
         self.step
     }
 
-    fn mass_matrix(&self, psi: f64) -> MassMatrix {
+    pub(crate) fn mass_matrix(&self, psi: f64) -> MassMatrix {
         let k = self.reduced_mass;
         let (b, l) = (self.params.body_half_length, self.params.tail.length);
         let (sin, cos) = psi.sin_cos();
@@ -400,7 +464,12 @@ impl Simulator {
     }
 
     /// The rows' forces given the tail torque.
-    fn forces_with(torque: f64, x: &Smooth, m: &MassMatrix, inputs: &Inputs) -> (f64, f64) {
+    pub(crate) fn forces_with(
+        torque: f64,
+        x: &Smooth,
+        m: &MassMatrix,
+        inputs: &Inputs,
+    ) -> (f64, f64) {
         let f1 = -torque + inputs.body_moment - m.coupling_sin * x.phi_dot * x.phi_dot;
         let f2 = torque + m.coupling_sin * x.theta_dot * x.theta_dot;
         (f1, f2)
@@ -408,7 +477,12 @@ impl Simulator {
 
     /// The ground's moment on the body at yaw rate `theta_dot` under
     /// contact `body`, N·m.
-    fn friction_moment(&self, body: BodyContact, theta_dot: f64, ground: &Ground) -> f64 {
+    pub(crate) fn friction_moment(
+        &self,
+        body: BodyContact,
+        theta_dot: f64,
+        ground: &Ground,
+    ) -> f64 {
         let limit = ground.mu_kinetic * self.normal_moment_arm;
         if ground.feet_sliding() {
             let sideways = (theta_dot - ground.legs_yaw_rate) * self.params.friction_radius();
@@ -430,8 +504,22 @@ impl Simulator {
         inputs: &Inputs,
         ground: &Ground,
     ) -> Smooth {
-        let m = self.mass_matrix(x.theta - x.phi);
         let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
+        self.derivative_with(torque, x, body, tail, inputs, ground)
+    }
+
+    /// [`Self::derivative`] with the tail torque given (the adaptive
+    /// integrator holds the motor curve on one of its pieces).
+    pub(crate) fn derivative_with(
+        &self,
+        torque: f64,
+        x: &Smooth,
+        body: BodyContact,
+        tail: TailContact,
+        inputs: &Inputs,
+        ground: &Ground,
+    ) -> Smooth {
+        let m = self.mass_matrix(x.theta - x.phi);
         let (f1, f2) = Self::forces_with(torque, x, &m, inputs);
         let friction = self.friction_moment(body, x.theta_dot, ground);
         let (theta_dd, phi_dd) = match (body, tail) {
@@ -464,7 +552,7 @@ impl Simulator {
     /// Settle which contacts hold at the start of a step: a stuck body whose
     /// holding moment exceeds static friction breaks free, a tail resting on
     /// a stop that would have to be pulled back leaves it.
-    fn resolve_contacts(&mut self, inputs: &Inputs, ground: &Ground) {
+    pub(crate) fn resolve_contacts(&mut self, inputs: &Inputs, ground: &Ground) {
         self.hold_or_release_worm(inputs);
         let x = Smooth::of(&self.state);
         let m = self.mass_matrix(self.state.psi());
@@ -523,7 +611,7 @@ impl Simulator {
     /// moment its motor has no effort, and lets go when effort returns. The
     /// lock is an internal impulse: the system's angular momentum is kept
     /// and the relative speed goes to zero.
-    fn hold_or_release_worm(&mut self, inputs: &Inputs) {
+    pub(crate) fn hold_or_release_worm(&mut self, inputs: &Inputs) {
         if self.params.back_drivable {
             return;
         }
@@ -550,8 +638,21 @@ impl Simulator {
         }
     }
 
-    /// Advance one step under `inputs` on `ground`.
+    /// Advance one step under `inputs` on `ground`. A tether's moment is
+    /// taken at the step's start and held through it.
     pub fn step(&mut self, inputs: &Inputs, ground: &Ground) {
+        let tethered;
+        let inputs = match &mut self.tether {
+            None => inputs,
+            Some(t) => {
+                tethered = Inputs {
+                    body_moment: inputs.body_moment
+                        + t.moment(self.state.theta, self.state.theta_dot),
+                    ..*inputs
+                };
+                &tethered
+            }
+        };
         self.resolve_contacts(inputs, ground);
         let (body, tail) = (self.state.body, self.state.tail);
         let h = self.step;
@@ -619,7 +720,14 @@ impl Simulator {
             };
             return;
         }
-        let m = self.mass_matrix(s.psi());
+        self.bring_body_to_rest();
+    }
+
+    /// A friction impulse on the body row alone takes the body's yaw rate to
+    /// zero (the tail's share of the momentum stays right), and the body
+    /// sticks; the next contact check decides whether it stays stuck.
+    pub(crate) fn bring_body_to_rest(&mut self) {
+        let m = self.mass_matrix(self.state.psi());
         let s = &mut self.state;
         if s.tail == TailContact::Free {
             // Impulse J on the θ row only: Δv = M⁻¹ (J, 0), chosen so Δθ̇ = −θ̇.
@@ -645,12 +753,21 @@ impl Simulator {
             return;
         }
         let psi = s.psi();
-        let (stop, contact) = if psi > tail.stop_max {
-            (tail.stop_max, TailContact::AtMaxStop)
+        if psi > tail.stop_max {
+            self.impact(TailContact::AtMaxStop, min_bounce);
         } else if psi < tail.stop_min {
-            (tail.stop_min, TailContact::AtMinStop)
-        } else {
-            return;
+            self.impact(TailContact::AtMinStop, min_bounce);
+        }
+    }
+
+    /// The tail meets the stop of `contact`: put it on the stop and exchange
+    /// momentum (see [`Self::hit_stops`]).
+    pub(crate) fn impact(&mut self, contact: TailContact, min_bounce: f64) {
+        let tail = self.params.tail;
+        let s = self.state;
+        let stop = match contact {
+            TailContact::AtMinStop => tail.stop_min,
+            _ => tail.stop_max,
         };
         let momentum = self.angular_momentum(&s);
         let m = self.mass_matrix(stop);

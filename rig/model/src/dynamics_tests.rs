@@ -416,3 +416,20 @@ fn a_self_locking_worm_holds_the_tail_at_zero_effort() {
     sim.run_for(0.01, &Inputs::default(), &Ground::FREE_FALL);
     assert!((sim.state().psi() - psi).abs() > 0.01);
 }
+
+#[test]
+fn tether_holds_then_slips_at_its_cap() {
+    let mut t = Tether {
+        stiffness: 0.02,
+        damping: 2e-4,
+        limit: 1.0,
+        anchor: 0.0,
+    };
+    let small = t.moment(0.01, 0.0);
+    assert!((small + 0.02 * 0.01).abs() < 1e-15);
+    assert_eq!(t.anchor, 0.0);
+    t.limit = 0.005;
+    let capped = t.moment(1.0, 0.0);
+    assert_eq!(capped, -0.005);
+    assert!((t.anchor - (1.0 - 0.005 / 0.02)).abs() < 1e-12);
+}

@@ -7,8 +7,10 @@
 //! Coulomb friction on the body with stick and slip (eq. 11), the tail's range
 //! stops with the impact when it hits one, and the theoretical legged-turning
 //! limit (eq. 13). Everything here is a pure function of its inputs: no I/O,
-//! no clock, no randomness; a fixed step size that is a documented parameter.
+//! no clock, no randomness; the integrator's step or tolerance is a documented
+//! parameter.
 
+pub mod adaptive;
 pub mod dynamics;
 pub mod kinematics;
 pub mod legs;
@@ -17,6 +19,7 @@ pub mod ode;
 pub mod params;
 pub mod studies;
 
-pub use dynamics::{BodyContact, Ground, Inputs, Simulator, State, TailContact};
+pub use adaptive::Integration;
+pub use dynamics::{BodyContact, Ground, Inputs, Simulator, State, TailContact, Tether};
 pub use motor::{DcMotor, MotorCurve};
 pub use params::{ParamError, RobotParams, TailParams};

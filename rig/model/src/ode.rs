@@ -299,6 +299,23 @@ impl<const N: usize> Dopri5<N> {
         F: FnMut(f64, &[f64; N], &mut [f64; N]),
         G: FnMut(f64, &[f64; N]) -> [f64; M],
     {
+        self.advance_observed(t_end, f, g, &mut |_, _| {})
+    }
+
+    /// [`Self::advance_to`], calling `on_step(t, y)` after every accepted
+    /// step that does not end in an event.
+    pub fn advance_observed<F, G, O, const M: usize>(
+        &mut self,
+        t_end: f64,
+        f: &mut F,
+        g: &mut G,
+        on_step: &mut O,
+    ) -> Result<Stop, OdeError>
+    where
+        F: FnMut(f64, &[f64; N], &mut [f64; N]),
+        G: FnMut(f64, &[f64; N]) -> [f64; M],
+        O: FnMut(f64, &[f64; N]),
+    {
         let mut g_start = g(self.t, &self.y);
         let mut not_finite = 0;
         while self.t < t_end {
@@ -377,6 +394,7 @@ impl<const N: usize> Dopri5<N> {
             self.y = trial.y1;
             self.k1 = trial.k[6];
             self.k1_valid = true;
+            on_step(self.t, &self.y);
             g_start = g_end;
             let factor = (grow / self.error_before.powf(BETA) / SAFETY)
                 .clamp(1.0 / MOST_GROWTH, 1.0 / MOST_SHRINK);

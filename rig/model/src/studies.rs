@@ -3,6 +3,7 @@
 //! sensitivity to tail mass and tail length (Figs. 6 and 7). `rig model …`
 //! prints them; the analysis crate uses [`tail_flick`] for its predictions.
 
+use crate::adaptive::Integration;
 use crate::dynamics::{Ground, Inputs, Simulator, State};
 use crate::kinematics;
 use crate::legs;
@@ -16,18 +17,18 @@ pub struct Flick {
     /// Relative tail angle ψ at the start, rad. The paper resets the tail to
     /// the end of its range before a turn.
     pub start_psi: f64,
-    /// Integration step, s.
-    pub step: f64,
+    /// How the equations are integrated.
+    pub integration: Integration,
 }
 
 impl Flick {
     /// The paper's flick: 150 ms of full effort from the tail's upper stop,
-    /// at the default integration step.
+    /// integrated adaptively at the default tolerance.
     pub fn paper(params: &RobotParams) -> Self {
         Flick {
             duration: 0.150,
             start_psi: params.tail.stop_max,
-            step: crate::dynamics::DEFAULT_STEP,
+            integration: Integration::default(),
         }
     }
 }
@@ -45,7 +46,8 @@ pub struct FlickOutcome {
     /// Largest distance the tail travelled from its start, rad.
     pub tail_travel: f64,
     /// Largest change of the system's angular momentum (computed from the
-    /// Cartesian eq. 2–3, every 8th step) over the flick, relative to the
+    /// Cartesian eq. 2–3, after every adaptive step or every 8th fixed one)
+    /// over the flick, relative to the
     /// largest angular momentum of the body alone. Only meaningful without
     /// friction.
     pub angular_momentum_drift: f64,
@@ -61,7 +63,7 @@ pub struct FlickOutcome {
 /// tail away from its start towards the far stop.
 pub fn tail_flick(params: &RobotParams, ground: &Ground, flick: &Flick) -> FlickOutcome {
     let start = State::at_rest(params, 0.0, flick.start_psi);
-    let mut sim = Simulator::new(*params, start, flick.step);
+    let mut sim = Simulator::with_integration(*params, start, flick.integration);
     // ψ = θ − φ; positive effort raises φ − θ, so from the upper stop the
     // tail is driven with positive effort and the body turns negatively.
     let midpoint = 0.5 * (params.tail.stop_min + params.tail.stop_max);
@@ -77,18 +79,27 @@ pub fn tail_flick(params: &RobotParams, ground: &Ground, flick: &Flick) -> Flick
     let h0 = kinematics::body_angular_momentum(params, &start)
         + kinematics::tail_angular_momentum(params, &start);
     let (mut peak_body, mut drift, mut travel) = (0.0_f64, 0.0_f64, 0.0_f64);
-    let steps = (flick.duration / flick.step).round() as u64;
-    // The momentum check is a diagnostic: every 8th step (and the last) is
-    // plenty to see a drift, at a fraction of the cost.
-    for i in 0..steps {
-        sim.step(&inputs, ground);
-        let s = sim.state();
+    let mut look = |s: &State, momentum: bool| {
         travel = travel.max((s.psi() - flick.start_psi).abs());
-        if i % 8 == 7 || i + 1 == steps {
+        if momentum {
             let body = kinematics::body_angular_momentum(params, s);
             let total = body + kinematics::tail_angular_momentum(params, s);
             peak_body = peak_body.max(body.abs());
             drift = drift.max((total - h0).abs());
+        }
+    };
+    match flick.integration {
+        Integration::Fixed(step) => {
+            let steps = (flick.duration / step).round() as u64;
+            // The momentum check is a diagnostic: every 8th step (and the
+            // last) is plenty to see a drift, at a fraction of the cost.
+            for i in 0..steps {
+                sim.step(&inputs, ground);
+                look(sim.state(), i % 8 == 7 || i + 1 == steps);
+            }
+        }
+        Integration::Adaptive(_) => {
+            sim.advance_observed(flick.duration, &inputs, ground, &mut |s| look(s, true));
         }
     }
     let end = *sim.state();

@@ -82,30 +82,13 @@ impl GroundModel {
     }
 }
 
-/// The flexures of a standing robot: a spring between the body and its feet,
-/// whose moment is capped by the feet's friction (beyond it the feet slide
-/// and the anchor moves with them).
+/// Where a standing robot's feet are: the anchor of its hip flexures
+/// (`rig_model::Tether`, whose moment is a spring to this yaw, capped by
+/// the feet's friction).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Flexure {
     /// Yaw of the feet, rad.
     pub anchor: f64,
-}
-
-impl Flexure {
-    /// The moment on the body (N·m) at yaw `theta` and rate `theta_dot`,
-    /// with `limit` the most friction can hold; moves the anchor if the feet
-    /// slip.
-    pub fn moment(&mut self, g: &GroundModel, theta: f64, theta_dot: f64, limit: f64) -> f64 {
-        let k = g.flexure_stiffness;
-        let spring = -k * (theta - self.anchor) - g.flexure_damping * theta_dot;
-        if spring.abs() <= limit {
-            return spring;
-        }
-        let m = limit.copysign(spring);
-        // Feet slide until the spring carries exactly what friction holds.
-        self.anchor = theta + (m + g.flexure_damping * theta_dot) / k;
-        m
-    }
 }
 
 #[cfg(test)]
@@ -118,17 +101,5 @@ mod tests {
         assert!((g.mu(0.0) - 0.30).abs() < 1e-12);
         assert!(g.mu(3.3) < g.mu(0.0) && g.mu(10.0) < g.mu(3.3));
         assert!((g.mu(10.0) - g.mu(13.3)).abs() < 0.005, "levels off");
-    }
-
-    #[test]
-    fn flexure_holds_then_slips_at_the_friction_limit() {
-        let g = GroundModel::default();
-        let mut f = Flexure::default();
-        let small = f.moment(&g, 0.01, 0.0, 1.0);
-        assert!((small + g.flexure_stiffness * 0.01).abs() < 1e-15);
-        assert_eq!(f.anchor, 0.0);
-        let capped = f.moment(&g, 1.0, 0.0, 0.005);
-        assert_eq!(capped, -0.005);
-        assert!((f.anchor - (1.0 - 0.005 / g.flexure_stiffness)).abs() < 1e-12);
     }
 }

@@ -18,9 +18,8 @@ pub use tail::{DEADBAND_DEG, EncoderLimits, TailController};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rig_model::dynamics::DEFAULT_STEP;
 use rig_model::params::GRAVITY;
-use rig_model::{Ground, Inputs, RobotParams, Simulator, State};
+use rig_model::{Ground, Inputs, Integration, RobotParams, Simulator, State, Tether};
 use rig_wire::commands::{self, HostCommand, SetPidGains};
 use rig_wire::payload::Payload;
 use rig_wire::telemetry::Layout;
@@ -60,8 +59,9 @@ pub struct TwinConfig {
     pub flash_samples: u32,
     /// Where gyro control cuts the tail.
     pub encoder_limits: EncoderLimits,
-    /// Model integration step, s (must divide 1 ms).
-    pub step: f64,
+    /// How the model is integrated over each 1 ms tick: adaptively (the
+    /// default), or by fixed steps that must divide 1 ms (the reference).
+    pub integration: Integration,
 }
 
 impl TwinConfig {
@@ -79,7 +79,7 @@ impl TwinConfig {
             erase_s_per_sector: 0.05,
             flash_samples: 100_000,
             encoder_limits: EncoderLimits::default(),
-            step: DEFAULT_STEP,
+            integration: Integration::default(),
         }
     }
 }
@@ -162,7 +162,11 @@ impl RobotTwin {
     pub fn new(config: TwinConfig) -> Self {
         let params = config.params;
         let mut twin = RobotTwin {
-            sim: Simulator::new(params, State::at_rest(&params, 0.0, 0.0), config.step),
+            sim: Simulator::with_integration(
+                params,
+                State::at_rest(&params, 0.0, 0.0),
+                config.integration,
+            ),
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             clock_ms: 0,
             legs: Legs::default(),
@@ -231,6 +235,16 @@ impl RobotTwin {
     /// The configuration.
     pub fn config(&self) -> &TwinConfig {
         &self.config
+    }
+
+    /// The earliest clock reading (ms) at which the twin has something for
+    /// its radio without a new command: replies waiting or a read-back under
+    /// way (now), an erase finishing. `None`: nothing until a command comes.
+    pub fn next_due_ms(&self) -> Option<u64> {
+        if !self.replies.is_empty() || self.readback.is_some() {
+            return Some(self.clock_ms);
+        }
+        self.erase_done.map(|(at, _)| at)
     }
 
     /// Robot time since power-up, ms.
@@ -532,6 +546,7 @@ impl RobotTwin {
         let standing = self.legs.frequency < STANDING_HZ;
         if standing && !self.standing {
             self.flexure.anchor = self.sim.state().theta;
+            self.sim.set_tether(None);
         }
         self.standing = standing;
         let gait = if standing || airborne {
@@ -560,34 +575,37 @@ impl RobotTwin {
             return;
         }
         let p = self.config.params;
+        let g = &self.config.physics.ground;
         let friction_limit = mu * p.total_mass() * GRAVITY * p.friction_radius();
-        let substeps = (1e-3 / self.config.step).round() as u32;
+        if standing && !airborne {
+            // The flexures hold the body to its feet; what they can carry
+            // follows this trial's friction.
+            match self.sim.tether_mut() {
+                Some(t) => t.limit = friction_limit,
+                None => self.sim.set_tether(Some(Tether {
+                    stiffness: g.flexure_stiffness,
+                    damping: g.flexure_damping,
+                    limit: friction_limit,
+                    anchor: self.flexure.anchor,
+                })),
+            }
+        } else if self.sim.tether().is_some() {
+            self.sim.set_tether(None);
+        }
         let ground = if airborne || standing {
             Ground::FREE_FALL
         } else {
-            let g = &self.config.physics.ground;
             let [left, right] = self.legs.sides.map(|f| f * self.config.physics.stride_m);
             Ground::sliding_feet(mu, g.slip_speed(self.legs.frequency))
                 .legs_yaw_rate(&p, left, right)
         };
-        for _ in 0..substeps {
-            let s = *self.sim.state();
-            let mut body_moment = moment;
-            if standing && !airborne {
-                body_moment += self.flexure.moment(
-                    &self.config.physics.ground,
-                    s.theta,
-                    s.theta_dot,
-                    friction_limit,
-                );
-            }
-            self.sim.step(
-                &Inputs {
-                    tail_effort: effort,
-                    body_moment,
-                },
-                &ground,
-            );
+        let inputs = Inputs {
+            tail_effort: effort,
+            body_moment: moment,
+        };
+        self.sim.integrate(1e-3, &inputs, &ground);
+        if let Some(t) = self.sim.tether() {
+            self.flexure.anchor = t.anchor;
         }
         self.climb(mu, airborne, standing);
         let s = self.sim.state();

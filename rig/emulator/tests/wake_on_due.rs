@@ -1,0 +1,229 @@
+//! The serve loop wakes only when something is due on the link; this shows
+//! that what goes on the link, and when, is what waking every millisecond
+//! gives. The same trials (clean, lossy, delayed, paced to the baud rate,
+//! and with the robot lifted mid-run by a hand that locks the twin) run
+//! both ways in paused time; every byte each way, with the virtual
+//! millisecond it crossed the pipe, must be the same, and so must the
+//! samples read back and the twin's physics at the end.
+
+use rig_devices::{ImageprocRobot, Robot, RobotLink};
+use rig_emulator::{
+    Environment, FaultConfig, RobotTwin, ServeOptions, SharedTwin, TwinConfig, serve_robot,
+};
+use rig_wire::Layout;
+use rig_wire::commands::{PidGains, TailSegment};
+use std::path::Path;
+use std::pin::Pin;
+use std::sync::{Arc, Mutex};
+use std::task::{Context, Poll};
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncWrite, DuplexStream, ReadBuf};
+use tokio::time::Instant;
+
+/// Every byte that crossed the host's end of the pipe: (virtual µs since
+/// the start, from the host?, byte).
+type Log = Arc<Mutex<Vec<(u128, bool, u8)>>>;
+
+/// The host's end of the pipe, logging what crosses it.
+struct Tap {
+    inner: DuplexStream,
+    log: Log,
+    start: Instant,
+}
+
+impl Tap {
+    fn note(&self, from_host: bool, bytes: &[u8]) {
+        let ms = self.start.elapsed().as_micros();
+        let mut log = self.log.lock().unwrap();
+        log.extend(bytes.iter().map(|b| (ms, from_host, *b)));
+    }
+}
+
+impl AsyncRead for Tap {
+    fn poll_read(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &mut ReadBuf<'_>,
+    ) -> Poll<std::io::Result<()>> {
+        let before = buf.filled().len();
+        let poll = Pin::new(&mut self.inner).poll_read(cx, buf);
+        if poll.is_ready() {
+            let new = buf.filled()[before..].to_vec();
+            self.note(false, &new);
+        }
+        poll
+    }
+}
+
+impl AsyncWrite for Tap {
+    fn poll_write(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &[u8],
+    ) -> Poll<std::io::Result<usize>> {
+        let poll = Pin::new(&mut self.inner).poll_write(cx, buf);
+        if let Poll::Ready(Ok(n)) = poll {
+            self.note(true, &buf[..n]);
+        }
+        poll
+    }
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.inner).poll_flush(cx)
+    }
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.inner).poll_shutdown(cx)
+    }
+}
+
+fn twin_config(seed: u64) -> TwinConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
+    let robot = rig_campaign::load_robot(&path, None).unwrap();
+    let mut c = TwinConfig::new(
+        robot.params,
+        robot.twin,
+        Layout::builtin("taylroach-v1").unwrap(),
+    );
+    c.seed = seed;
+    c
+}
+
+/// What one run gave: the link's bytes with their times, the samples, the
+/// twin's body at the end.
+#[derive(Debug, PartialEq)]
+struct Run {
+    log: Vec<(u128, bool, u8)>,
+    samples: Vec<rig_wire::Sample>,
+    end: rig_model::State,
+    clock_ms: u64,
+}
+
+/// A free-fall style trial: lift the robot (locking the twin while the
+/// serve loop sleeps), erase, a tail flick recorded, read back, put down.
+async fn run(options: ServeOptions, seed: u64) -> Run {
+    let (host, robot_side) = tokio::io::duplex(1 << 16);
+    let log: Log = Arc::default();
+    let tap = Tap {
+        inner: host,
+        log: log.clone(),
+        start: Instant::now(),
+    };
+    let twin = SharedTwin::new(RobotTwin::new(twin_config(seed)));
+    tokio::spawn(serve_robot(robot_side, twin.clone(), options));
+    let link = RobotLink::new(0x2052, Layout::builtin("taylroach-v1").unwrap());
+    let mut robot = ImageprocRobot::new(tap, link);
+    robot.who_am_i().await.unwrap();
+    robot
+        .set_tail_gains(PidGains {
+            kp: 200,
+            kd: 8,
+            ..PidGains::default()
+        })
+        .await
+        .unwrap();
+    // A quiet stretch, then the robot lifted at an odd millisecond.
+    tokio::time::sleep(Duration::from_millis(37)).await;
+    lift(&twin, true);
+    robot.erase(150).await.unwrap();
+    robot
+        .set_tail_queue(&[
+            TailSegment::hold(125.0, 300),
+            TailSegment::hold(-125.0, 150),
+        ])
+        .await
+        .unwrap();
+    robot.start_telemetry(150).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(613)).await;
+    // Down on the floor again while the tail still swings.
+    lift(&twin, false);
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    let samples = robot.read_back(150, &mut |_| {}).await.unwrap();
+    robot.stop().await.unwrap();
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    let t = twin.lock().unwrap();
+    let end = *t.physics();
+    let clock_ms = t.clock_ms();
+    drop(t);
+    let log = log.lock().unwrap().clone();
+    Run {
+        log,
+        samples,
+        end,
+        clock_ms,
+    }
+}
+
+fn lift(twin: &SharedTwin, airborne: bool) {
+    let mut t = twin.lock().unwrap();
+    let env = Environment {
+        airborne,
+        ..t.environment()
+    };
+    t.set_environment(env);
+}
+
+async fn same_both_ways(options: ServeOptions, seed: u64) {
+    let every = run(
+        ServeOptions {
+            every_tick: true,
+            ..options.clone()
+        },
+        seed,
+    )
+    .await;
+    let due = run(
+        ServeOptions {
+            every_tick: false,
+            ..options
+        },
+        seed,
+    )
+    .await;
+    assert!(
+        every.log.len() > 1000,
+        "a real exchange: {} bytes",
+        every.log.len()
+    );
+    assert_eq!(every.samples.len(), 150);
+    if let Some(i) = (0..every.log.len().min(due.log.len())).find(|&i| every.log[i] != due.log[i]) {
+        panic!(
+            "byte {i} differs: every tick {:?}, on due {:?}",
+            every.log[i], due.log[i]
+        );
+    }
+    assert_eq!(every, due);
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_clean_link_is_the_same_byte_for_byte() {
+    same_both_ways(ServeOptions::default(), 3).await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_lossy_delayed_link_is_the_same_byte_for_byte() {
+    let faults = FaultConfig {
+        drop_frames: 0.05,
+        corrupt_bytes: 0.002,
+        reply_delay: Duration::from_millis(7),
+        ..FaultConfig::default()
+    };
+    same_both_ways(
+        ServeOptions {
+            faults,
+            ..ServeOptions::default()
+        },
+        5,
+    )
+    .await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_paced_link_is_the_same_byte_for_byte() {
+    same_both_ways(
+        ServeOptions {
+            pace_baud: Some(57600),
+            ..ServeOptions::default()
+        },
+        8,
+    )
+    .await;
+}
