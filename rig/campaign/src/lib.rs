@@ -7,6 +7,7 @@ pub mod fixtures;
 pub mod limits;
 pub mod location;
 pub mod operator;
+mod parallel;
 pub mod plan;
 pub mod protocols;
 pub mod record;
@@ -22,6 +23,7 @@ pub mod tracker_role;
 pub mod trials;
 
 pub use fixtures::{FixtureError, load_motor, load_robot};
+pub use parallel::default_jobs;
 pub use plan::{Campaign, load_campaign};
 pub use resume::{RecordedRun, load_run};
 pub use runner::{Observer, RunError, RunOptions, RunOutcome, run_campaign};

@@ -80,6 +80,10 @@ pub struct RunOptions {
     /// What checks the campaign's limits after its last protocol; a
     /// campaign that states limits is refused without one.
     pub judge: Option<std::sync::Arc<dyn Judge>>,
+    /// Trials to run at once on an emulated station in virtual time (always
+    /// one at a time on any other); 0, the default, is one per core. The
+    /// journal and every file are the same for any number.
+    pub jobs: usize,
 }
 
 /// One protocol's result.
@@ -239,9 +243,21 @@ pub(crate) struct Context<'a, 'b> {
     pub(crate) seed: u64,
     pub(crate) done: Done,
     pub(crate) identified: bool,
+    pub(crate) jobs: usize,
 }
 
-impl Context<'_, '_> {
+impl<'a> Context<'a, '_> {
+    /// What a trial needs of the run, for `parallel`.
+    pub(crate) fn trial_env(&self) -> crate::parallel::TrialEnv<'a> {
+        crate::parallel::TrialEnv {
+            station: self.station,
+            evaluator: self.evaluator,
+            cancel: self.cancel.clone(),
+            seed: self.seed,
+            dir: self.dir(),
+        }
+    }
+
     pub(crate) fn dir(&self) -> PathBuf {
         self.store.dir().to_path_buf()
     }
@@ -428,6 +444,10 @@ pub async fn run_campaign(
         seed,
         done,
         identified: false,
+        jobs: match options.jobs {
+            0 => crate::parallel::default_jobs(),
+            n => n,
+        },
     };
     let started = tokio::time::Instant::now();
     let mut results = Vec::new();

@@ -213,6 +213,7 @@ struct RawRobotRole {
     trial_attempts: Option<Spanned<i64>>,
     retry_backoff_s: Option<Spanned<f64>>,
     fixed_step_us: Option<Spanned<f64>>,
+    integration_rtol: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -338,27 +339,42 @@ fn located(
     }
 }
 
-/// The twin's integration: adaptive, or with `robot.fixed_step_us` the
-/// fixed-step reference (slow: for checking the adaptive integration). The
-/// step must divide the firmware's 1 ms tick.
+/// The twin's integration: adaptive (at `robot.integration_rtol`, default
+/// 1e-9), or with `robot.fixed_step_us` the fixed-step reference (slow: for
+/// checking the adaptive integration). The step must divide the firmware's
+/// 1 ms tick.
 fn integration(
     check: &Checker,
     step_us: Option<&Spanned<f64>>,
+    rtol: Option<&Spanned<f64>>,
 ) -> Result<Integration, FixtureError> {
-    let Some(step) = step_us else {
-        return Ok(Integration::default());
-    };
-    let v = check.range("robot.fixed_step_us", step, 0.1, true, 100.0)?;
-    let per_tick = 1000.0 / v;
-    if (per_tick - per_tick.round()).abs() > 1e-9 {
-        return Err(check.invalid(
-            step.span(),
-            format!(
-                "robot.fixed_step_us = {v} does not divide the firmware's 1 ms tick: give 1000 µs over a whole number (1, 2, 5, 10, …)"
-            ),
-        ));
+    match (step_us, rtol) {
+        (Some(_), Some(rtol)) => Err(check.invalid(
+            rtol.span(),
+            "robot.integration_rtol is for the adaptive integration, and robot.fixed_step_us asks for fixed steps: give one of them".to_string(),
+        )),
+        (None, None) => Ok(Integration::default()),
+        (None, Some(rtol)) => {
+            let v = check.range("robot.integration_rtol", rtol, 1e-13, true, 1e-3)?;
+            Ok(Integration::Adaptive(rig_model::ode::Tolerance {
+                rtol: v,
+                atol: v * 1e-3,
+            }))
+        }
+        (Some(step), None) => {
+            let v = check.range("robot.fixed_step_us", step, 0.1, true, 100.0)?;
+            let per_tick = 1000.0 / v;
+            if (per_tick - per_tick.round()).abs() > 1e-9 {
+                return Err(check.invalid(
+                    step.span(),
+                    format!(
+                        "robot.fixed_step_us = {v} does not divide the firmware's 1 ms tick: give 1000 µs over a whole number (1, 2, 5, 10, …)"
+                    ),
+                ));
+            }
+            Ok(Integration::Fixed(v * 1e-6))
+        }
     }
-    Ok(Integration::Fixed(v * 1e-6))
 }
 
 fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotRole, FixtureError> {
@@ -392,14 +408,18 @@ fn robot_role(check: &Checker, path: &Path, raw: &RawRobotRole) -> Result<RobotR
             RobotLocation::Emulated {
                 seed: raw.seed.unwrap_or(1),
                 faults,
-                integration: integration(check, raw.fixed_step_us.as_ref())?,
+                integration: integration(
+                    check,
+                    raw.fixed_step_us.as_ref(),
+                    raw.integration_rtol.as_ref(),
+                )?,
             }
         }
         "serial" => {
-            if let Some(step) = &raw.fixed_step_us {
+            if let Some(key) = raw.fixed_step_us.as_ref().or(raw.integration_rtol.as_ref()) {
                 return Err(check.invalid(
-                    step.span(),
-                    "robot.fixed_step_us is for an emulated robot: a robot on a serial port has no integrator; remove it".to_string(),
+                    key.span(),
+                    "robot.fixed_step_us and robot.integration_rtol are for an emulated robot: a robot on a serial port has no integrator; remove them".to_string(),
                 ));
             }
             RobotLocation::Serial(serial(

@@ -56,6 +56,11 @@ pub struct RunArgs {
     /// or not).
     #[arg(long, value_name = "FILE", conflicts_with = "seeds")]
     junit: Option<PathBuf>,
+    /// Trials to run at once on an emulated station in virtual time
+    /// (default: one per core; a station with real devices runs one at a
+    /// time). The run is the same, file for file, for any number.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=256))]
+    jobs: Option<u16>,
 }
 
 /// A list of seeds.
@@ -280,6 +285,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         capture: args.capture.clone(),
         replay: None,
         judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
+        jobs: args.jobs.map_or(0, usize::from),
     };
     let virtual_time = station.virtual_time();
     let mut bars = Bars {
@@ -411,6 +417,7 @@ fn run_seeds(
             resume: None,
             claims: Some(rig_report::paper::PAPER.to_string()),
             judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
+            jobs: args.jobs.map_or(0, usize::from),
             ..RunOptions::default()
         };
         let mut quiet = Bars {

@@ -63,8 +63,8 @@ impl std::fmt::Display for Integration {
 }
 
 /// A rebound the drive cancels within this time is too short to matter:
-/// the tail rests on the stop instead of bouncing ever smaller (the fixed
-/// step's rule of four 10 µs steps, as a time).
+/// the tail rests on the stop instead of bouncing ever smaller. Both
+/// integrations apply it (it was the fixed step's four 10 µs steps).
 pub const BOUNCE_REST_TIME: f64 = 4.0e-5;
 
 /// More events than this within one call means the switches chatter (a

@@ -55,11 +55,6 @@ pub const DEFAULT_STEP: f64 = 1e-5;
 /// to rest against the stop instead of bouncing on.
 const REST_SPEED: f64 = 1e-2;
 
-/// A rebound the drive would cancel within this many steps is too short to
-/// resolve at the step size: the tail rests on the stop instead of
-/// chattering against it once a step.
-const RESOLVABLE_BOUNCE_STEPS: f64 = 4.0;
-
 /// The ground under the legs, as effective Coulomb friction coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ground {
@@ -682,7 +677,10 @@ impl Simulator {
         s.motor_work = x.motor_work;
         self.stop_sliding_body_that_reversed(ground);
         let psi_dot_gain = (self.state.psi_dot() - psi_dot_before).abs();
-        self.hit_stops(psi_dot_gain * RESOLVABLE_BOUNCE_STEPS);
+        // A rebound the drive cancels within the rest time ends at rest on
+        // the stop (the same rule, as a time, the adaptive integration
+        // applies; at 10 µs it is four steps).
+        self.hit_stops(psi_dot_gain / h * crate::adaptive::BOUNCE_REST_TIME);
     }
 
     /// Advance by whole steps until `duration` (s) more has passed.
