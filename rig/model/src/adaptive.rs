@@ -5,7 +5,8 @@
 //! step stays beside it as the reference it is checked against.
 //!
 //! Between events the right-hand side is smooth: each switch holds one
-//! branch of its law until its event function changes sign.
+//! branch of its law until its event function (positive while the branch
+//! holds) falls through zero.
 //! - The motor curve (`motor`) sits on its plateau, its falling line or at
 //!   zero; the kinks between them are events (knee, no-load point).
 //! - A stuck body holds until the friction moment it needs reaches the
@@ -141,7 +142,8 @@ pub(crate) struct AdaptiveState {
 impl AdaptiveState {
     pub(crate) fn new(first_step: f64) -> Self {
         AdaptiveState {
-            next_step: first_step,
+            // Chosen from the right-hand side on the first call.
+            next_step: 0.0,
             tolerance: DEFAULT_TOLERANCE,
             integration: Integration::Fixed(first_step),
             tether_slip: None,
@@ -174,11 +176,26 @@ struct Modes {
     tether_slip: Option<f64>,
 }
 
-fn to_array(x: &Smooth) -> [f64; 5] {
-    [x.theta, x.phi, x.theta_dot, x.phi_dot, x.motor_work]
+/// The integrated state: the smooth state, then `cos ψ` and `sin ψ`.
+/// Carrying the two (ċ = −s ψ̇, ṡ = c ψ̇) spares the right-hand side its
+/// trigonometry, most of its cost; they are set exactly from ψ at every
+/// (re)start, so they drift by no more than the tolerance over one call.
+const N: usize = 7;
+
+fn to_array(x: &Smooth) -> [f64; N] {
+    let (sin, cos) = (x.theta - x.phi).sin_cos();
+    [
+        x.theta,
+        x.phi,
+        x.theta_dot,
+        x.phi_dot,
+        x.motor_work,
+        cos,
+        sin,
+    ]
 }
 
-fn from_array(y: &[f64; 5]) -> Smooth {
+fn from_array(y: &[f64; N]) -> Smooth {
     Smooth {
         theta: y[0],
         phi: y[1],
@@ -264,11 +281,22 @@ impl Simulator {
         loop {
             let stop = {
                 let this = &*self;
-                let mut f = |_t: f64, y: &[f64; 5], out: &mut [f64; 5]| {
-                    *out = to_array(&this.rhs(&from_array(y), &modes, inputs, ground));
+                let mut f = |_t: f64, y: &[f64; N], out: &mut [f64; N]| {
+                    let x = from_array(y);
+                    let d = this.rhs(&x, y[5], y[6], &modes, inputs, ground);
+                    let psi_dot = x.theta_dot - x.phi_dot;
+                    *out = [
+                        d.theta,
+                        d.phi,
+                        d.theta_dot,
+                        d.phi_dot,
+                        d.motor_work,
+                        -y[6] * psi_dot,
+                        y[5] * psi_dot,
+                    ];
                 };
-                let mut g = |_t: f64, y: &[f64; 5]| this.event_functions(y, &modes, inputs, ground);
-                let mut on_step = |t: f64, y: &[f64; 5]| observe(&this.state_at(t, y));
+                let mut g = |_t: f64, y: &[f64; N]| this.event_functions(y, &modes, inputs, ground);
+                let mut on_step = |t: f64, y: &[f64; N]| observe(&this.state_at(t, y));
                 ode.advance_observed(t_end, &mut f, &mut g, &mut on_step)
             };
             let index = match stop {
@@ -336,7 +364,7 @@ impl Simulator {
     }
 
     /// The present contacts and counts with time `t` and smooth state `y`.
-    fn state_at(&self, t: f64, y: &[f64; 5]) -> State {
+    fn state_at(&self, t: f64, y: &[f64; N]) -> State {
         State {
             time: t,
             theta: y[0],
@@ -370,19 +398,42 @@ impl Simulator {
         }
     }
 
-    fn rhs(&self, x: &Smooth, modes: &Modes, inputs: &Inputs, ground: &Ground) -> Smooth {
+    /// The smooth state's derivative at `x`, with `cos ψ` and `sin ψ`.
+    fn rhs(
+        &self,
+        x: &Smooth,
+        cos: f64,
+        sin: f64,
+        modes: &Modes,
+        inputs: &Inputs,
+        ground: &Ground,
+    ) -> Smooth {
         let inputs = self.inputs_at(x, modes, inputs);
         let torque = self.torque_on_piece(x, modes.motor, inputs.tail_effort);
-        self.derivative_with(torque, x, modes.body, modes.tail, &inputs, ground)
+        let m = self.mass_matrix_of(sin, cos);
+        self.derivative_with(torque, x, &m, (modes.body, modes.tail), &inputs, ground)
+    }
+
+    /// [`Self::rhs`] with `cos ψ` and `sin ψ` worked out from `x`.
+    fn rhs_at(&self, x: &Smooth, modes: &Modes, inputs: &Inputs, ground: &Ground) -> Smooth {
+        let (sin, cos) = (x.theta - x.phi).sin_cos();
+        self.rhs(x, cos, sin, modes, inputs, ground)
     }
 
     /// The friction moment a stuck body needs to stay stuck, and the stop's
     /// reaction on a resting tail, at `x` (the quantities `resolve_contacts`
     /// judges).
-    fn needs(&self, x: &Smooth, modes: &Modes, inputs: &Inputs, ground: &Ground) -> (f64, f64) {
+    fn needs(
+        &self,
+        x: &Smooth,
+        (cos, sin): (f64, f64),
+        modes: &Modes,
+        inputs: &Inputs,
+        ground: &Ground,
+    ) -> (f64, f64) {
         let inputs = self.inputs_at(x, modes, inputs);
         let torque = self.torque_on_piece(x, modes.motor, inputs.tail_effort);
-        let m = self.mass_matrix(x.theta - x.phi);
+        let m = self.mass_matrix_of(sin, cos);
         let (f1, f2) = Self::forces_with(torque, x, &m, &inputs);
         let needed = match modes.tail {
             TailContact::Free => m.m12 * (f2 / m.m22) - f1,
@@ -396,11 +447,12 @@ impl Simulator {
         (needed, (m.m12 + m.m22) * alpha - f2)
     }
 
-    /// The event functions at `y` under `modes`: each changes sign where its
-    /// switch is taken; an idle one is a constant 1.
+    /// The event functions at `y` under `modes`: each is positive while its
+    /// switch holds and falls through zero where the switch is taken; an
+    /// idle one is a constant 1.
     fn event_functions(
         &self,
-        y: &[f64; 5],
+        y: &[f64; N],
         modes: &Modes,
         inputs: &Inputs,
         ground: &Ground,
@@ -409,20 +461,34 @@ impl Simulator {
         let mut g = [1.0; EVENTS];
         if modes.motor != MotorPiece::Off {
             let (line, plateau) = motor_line(self, x.phi_dot - x.theta_dot, inputs.tail_effort);
-            g[0] = line - plateau;
-            g[1] = line;
+            match modes.motor {
+                MotorPiece::Plateau => g[0] = line - plateau,
+                MotorPiece::Line => {
+                    g[0] = plateau - line;
+                    g[1] = line;
+                }
+                MotorPiece::Zero => g[1] = -line,
+                MotorPiece::Off => {}
+            }
         }
         let coulomb = !ground.feet_sliding() && ground.mu_kinetic > 0.0;
-        let (needed, reaction) = self.needs(&x, modes, inputs, ground);
+        let stuck = modes.body == BodyContact::Stuck && !ground.feet_sliding();
+        let resting = matches!(modes.tail, TailContact::AtMaxStop | TailContact::AtMinStop);
+        // What a stuck body needs and a resting tail's stop pushes with cost
+        // a mass matrix: only when one of them can switch.
+        let (needed, reaction) = if stuck || resting {
+            self.needs(&x, (y[5], y[6]), modes, inputs, ground)
+        } else {
+            (0.0, 0.0)
+        };
         match modes.body {
-            BodyContact::Stuck if !ground.feet_sliding() => {
+            BodyContact::Stuck if stuck => {
                 let limit = ground.mu_static * self.normal_moment_arm;
                 g[2] = limit - needed;
                 g[3] = limit + needed;
             }
-            BodyContact::SlidingPositive | BodyContact::SlidingNegative if coulomb => {
-                g[2] = x.theta_dot;
-            }
+            BodyContact::SlidingPositive if coulomb => g[2] = x.theta_dot,
+            BodyContact::SlidingNegative if coulomb => g[2] = -x.theta_dot,
             _ => {}
         }
         let stops = self.params.tail;
@@ -446,7 +512,7 @@ impl Simulator {
                 Some(sign) => {
                     // Sliding feet keep the spring at its cap while it would
                     // stretch further; they stop when it would slacken.
-                    let d = self.rhs(&x, modes, inputs, ground);
+                    let d = self.rhs(&x, y[5], y[6], modes, inputs, ground);
                     g[6] = sign * (-t.stiffness * x.theta_dot - t.damping * d.theta_dot);
                 }
             }
@@ -509,7 +575,7 @@ impl Simulator {
             Some(sign) => {
                 self.follow_sliding_anchor(sign);
                 let modes = self.modes(inputs);
-                let d = self.rhs(&Smooth::of(&s), &modes, inputs, ground);
+                let d = self.rhs_at(&Smooth::of(&s), &modes, inputs, ground);
                 if sign * (-t.stiffness * s.theta_dot - t.damping * d.theta_dot) < 0.0 {
                     self.adaptive.tether_slip = None;
                 }
@@ -592,7 +658,7 @@ impl Simulator {
     fn drive_towards_stop(&self, contact: TailContact, inputs: &Inputs, ground: &Ground) -> f64 {
         let mut modes = self.modes(inputs);
         modes.tail = TailContact::Free;
-        let d = self.rhs(&Smooth::of(&self.state), &modes, inputs, ground);
+        let d = self.rhs_at(&Smooth::of(&self.state), &modes, inputs, ground);
         let psi_dd = d.theta_dot - d.phi_dot;
         match contact {
             TailContact::AtMaxStop => psi_dd.max(0.0),

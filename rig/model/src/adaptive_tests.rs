@@ -4,6 +4,7 @@
 use super::*;
 use crate::dynamics::Tether;
 use crate::motor::MotorCurve;
+use crate::ode::Tolerance;
 use crate::params::{GRAVITY, RobotParams, TailParams};
 use std::f64::consts::PI;
 
@@ -364,4 +365,33 @@ fn a_run_with_every_switch_is_where_the_fixed_step_converges() {
     let fine = scaled_gap(&run_fixed(2.5e-7), adaptive.state());
     assert!(coarse < 1e-4, "{coarse}");
     assert!(fine < coarse / 2.0, "1 µs: {coarse:e}, 0.25 µs: {fine:e}");
+}
+
+/// The paper's flick, free and on friction, at tolerances from 1e-4 to
+/// 1e-9: the error of the body's turn against rtol 1e-12 stays below the
+/// local tolerance asked for (DOPRI5 on this smooth, non-stiff motion keeps
+/// its global error at about a tenth of it; an event taken the wrong way
+/// would cost a tenth of the turn or more).
+#[test]
+fn the_flick_is_as_accurate_as_the_tolerance_asks() {
+    let p = robot();
+    for mu in [0.0, 0.1] {
+        let run = |rtol: f64| {
+            let start = State::at_rest(&p, 0.0, p.tail.stop_max);
+            let tolerance = Tolerance {
+                rtol,
+                atol: rtol * 1e-3,
+            };
+            let mut sim = Simulator::with_integration(p, start, Integration::Adaptive(tolerance));
+            sim.advance(0.150, &FULL, &Ground::coulomb(mu));
+            sim.state().theta
+        };
+        let reference = run(1e-12);
+        for rtol in [
+            1e-4, 3e-5, 1e-5, 5e-6, 3e-6, 2e-6, 1e-6, 5e-7, 1e-7, 1e-8, 1e-9,
+        ] {
+            let error = ((run(rtol) - reference) / reference).abs();
+            assert!(error < rtol, "mu {mu}, rtol {rtol:e}: error {error:e}");
+        }
+    }
 }

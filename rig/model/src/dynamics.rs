@@ -349,8 +349,9 @@ pub struct Simulator {
     pub(crate) params: RobotParams,
     pub(crate) step: f64,
     pub(crate) state: State,
-    pub(crate) reduced_mass: f64,
     pub(crate) normal_moment_arm: f64,
+    /// `I_b + k b²`, `k l²` and `k b l`: the mass matrix's constant parts.
+    pub(crate) inertia_terms: (f64, f64, f64),
     pub(crate) tether: Option<Tether>,
     pub(crate) adaptive: crate::adaptive::AdaptiveState,
 }
@@ -360,8 +361,15 @@ impl Simulator {
     /// (s; see [`DEFAULT_STEP`]).
     pub fn new(params: RobotParams, initial: State, step: f64) -> Self {
         Simulator {
-            reduced_mass: params.reduced_mass(),
             normal_moment_arm: params.total_mass() * GRAVITY * params.friction_radius(),
+            inertia_terms: {
+                let (k, b, l) = (
+                    params.reduced_mass(),
+                    params.body_half_length,
+                    params.tail.length,
+                );
+                (params.body_yaw_inertia + k * b * b, k * l * l, k * b * l)
+            },
             params,
             step,
             state: initial,
@@ -414,14 +422,18 @@ impl Simulator {
     }
 
     pub(crate) fn mass_matrix(&self, psi: f64) -> MassMatrix {
-        let k = self.reduced_mass;
-        let (b, l) = (self.params.body_half_length, self.params.tail.length);
         let (sin, cos) = psi.sin_cos();
+        self.mass_matrix_of(sin, cos)
+    }
+
+    /// The mass matrix from `sin ψ` and `cos ψ`.
+    pub(crate) fn mass_matrix_of(&self, sin: f64, cos: f64) -> MassMatrix {
+        let (m11, m22, kbl) = self.inertia_terms;
         MassMatrix {
-            m11: self.params.body_yaw_inertia + k * b * b,
-            m12: k * b * l * cos,
-            m22: k * l * l,
-            coupling_sin: k * b * l * sin,
+            m11,
+            m12: kbl * cos,
+            m22,
+            coupling_sin: kbl * sin,
         }
     }
 
@@ -500,21 +512,23 @@ impl Simulator {
         ground: &Ground,
     ) -> Smooth {
         let torque = self.tail_torque(x.phi_dot - x.theta_dot, inputs.tail_effort);
-        self.derivative_with(torque, x, body, tail, inputs, ground)
+        let m = self.mass_matrix(x.theta - x.phi);
+        self.derivative_with(torque, x, &m, (body, tail), inputs, ground)
     }
 
-    /// [`Self::derivative`] with the tail torque given (the adaptive
-    /// integrator holds the motor curve on one of its pieces).
+    /// [`Self::derivative`] with the tail torque and the mass matrix given
+    /// (the adaptive integrator holds the motor curve on one of its pieces,
+    /// and carries `cos ψ` and `sin ψ` in its state).
     pub(crate) fn derivative_with(
         &self,
         torque: f64,
         x: &Smooth,
-        body: BodyContact,
-        tail: TailContact,
+        m: &MassMatrix,
+        (body, tail): (BodyContact, TailContact),
         inputs: &Inputs,
         ground: &Ground,
     ) -> Smooth {
-        let m = self.mass_matrix(x.theta - x.phi);
+        let m = *m;
         let (f1, f2) = Self::forces_with(torque, x, &m, inputs);
         let friction = self.friction_moment(body, x.theta_dot, ground);
         let (theta_dd, phi_dd) = match (body, tail) {

@@ -6,10 +6,12 @@
 //! so a step allocates nothing and the right-hand side is inlined.
 //!
 //! Events are the switches of the model (stick and slide, the motor
-//! curve's kink, a tail stop): functions of time and state whose sign
-//! change inside an accepted step is located by the Illinois method on the
-//! interpolant, after which the step is redone to the event's time so the
-//! state there has the method's full order. The caller then changes what
+//! curve's kink, a tail stop): functions of time and state, positive while
+//! the switch holds, whose fall through zero inside an accepted step is
+//! located by the Illinois method on the interpolant; the integrator then
+//! stands at the event's time with the interpolant's state (the caller keeps
+//! the right-hand side on the switch's old branch until then, so the step
+//! is smooth across it). The caller then changes what
 //! the right-hand side does and goes on (`restart`). Times the caller must
 //! stop at (the firmware's 1 ms ticks) are not events: `advance_to` lands on
 //! them exactly by shortening the last step. No crate was found with all of
@@ -151,7 +153,9 @@ struct Trial<const N: usize> {
 
 impl<const N: usize> Dopri5<N> {
     /// An integrator at `(t, y)` with a first step of `h` (shrunk at once if
-    /// the error test wants) and steps never longer than `h_max`.
+    /// the error test wants; 0 or less: chosen from the right-hand side at
+    /// the start, as Hairer's `hinit` does) and steps never longer than
+    /// `h_max`.
     pub fn new(t: f64, y: [f64; N], h: f64, h_max: f64, tolerance: Tolerance) -> Self {
         Dopri5 {
             t,
@@ -194,6 +198,42 @@ impl<const N: usize> Dopri5<N> {
         self.y = y;
         self.k1_valid = false;
         self.error_before = 1e-4;
+    }
+
+    /// A first step for a start with no history (Hairer, Nørsett & Wanner,
+    /// II.4, as dopri5.f's `hinit`): the step whose explicit Euler error,
+    /// estimated from a second derivative taken a small step on, would be
+    /// about the tolerance, at most the time left. Costs one evaluation.
+    fn initial_step<F>(&mut self, t_end: f64, f: &mut F) -> f64
+    where
+        F: FnMut(f64, &[f64; N], &mut [f64; N]),
+    {
+        let scale = |i: usize| self.tolerance.atol + self.tolerance.rtol * self.y[i].abs();
+        let norm = |v: &dyn Fn(usize) -> f64| {
+            ((0..N).map(|i| (v(i) / scale(i)).powi(2)).sum::<f64>() / N.max(1) as f64).sqrt()
+        };
+        let (d0, d1) = (norm(&|i| self.y[i]), norm(&|i| self.k1[i]));
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
+        let left = (t_end - self.t).max(f64::MIN_POSITIVE);
+        let h0 = h0.min(left).min(self.h_max);
+        let mut y1 = [0.0; N];
+        for (i, v) in y1.iter_mut().enumerate() {
+            *v = self.y[i] + h0 * self.k1[i];
+        }
+        let mut f1 = [0.0; N];
+        f(self.t + h0, &y1, &mut f1);
+        self.counts.evaluations += 1;
+        let d2 = norm(&|i| f1[i] - self.k1[i]) / h0;
+        let h1 = if d1.max(d2) <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / d1.max(d2)).powf(0.2)
+        };
+        (100.0 * h0).min(h1).min(left).min(self.h_max)
     }
 
     /// One try of a step of `h` from the present state.
@@ -325,6 +365,9 @@ impl<const N: usize> Dopri5<N> {
                 self.counts.evaluations += 1;
                 self.k1_valid = true;
             }
+            if self.h <= 0.0 {
+                self.h = self.initial_step(t_end, f);
+            }
             let left = t_end - self.t;
             // Land on t_end exactly, without a sliver of a step after it.
             let (h, last) = if self.h >= left * (1.0 - 1e-12) {
@@ -348,7 +391,10 @@ impl<const N: usize> Dopri5<N> {
                 continue;
             }
             not_finite = 0;
-            let grow = trial.error.powf(EXPONENT);
+            // The controller needs a few digits of these powers, not
+            // sixteen: single precision halves the cost of a step's
+            // bookkeeping, and is as deterministic.
+            let grow = f64::from((trial.error as f32).powf(EXPONENT as f32));
             if trial.error > 1.0 {
                 self.counts.rejected += 1;
                 self.h = h / (grow / SAFETY).min(1.0 / MOST_SHRINK);
@@ -362,7 +408,7 @@ impl<const N: usize> Dopri5<N> {
             let residue = 1e-10 * (1.0 + t0.abs());
             let at_event = self.at_event;
             let crossing = (0..M)
-                .filter(|&i| changes_sign(g_start[i], g_end[i]))
+                .filter(|&i| falls_through_zero(g_start[i], g_end[i]))
                 .map(|i| {
                     let root = illinois(
                         |theta| g(t0 + theta * h, &Self::interpolate(&y0, &trial, h, theta))[i],
@@ -375,12 +421,15 @@ impl<const N: usize> Dopri5<N> {
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             self.at_event = false;
             if let Some((index, theta)) = crossing {
-                // Redo the step to the event, for the full order there.
+                // The state at the event from the step's interpolant: the
+                // step was taken on the switch's old branch throughout, so
+                // the interpolant is smooth across the event's time and as
+                // accurate there as inside the step.
                 let h_event = theta * h;
-                let at = if h_event > 0.0 {
-                    self.try_step(h_event, f).y1
+                let at = if theta >= 1.0 {
+                    trial.y1
                 } else {
-                    y0
+                    Self::interpolate(&y0, &trial, h, theta)
                 };
                 self.t = if theta >= 1.0 { t1 } else { t0 + h_event };
                 self.y = at;
@@ -396,7 +445,7 @@ impl<const N: usize> Dopri5<N> {
             self.k1_valid = true;
             on_step(self.t, &self.y);
             g_start = g_end;
-            let factor = (grow / self.error_before.powf(BETA) / SAFETY)
+            let factor = (grow / f64::from((self.error_before as f32).powf(BETA as f32)) / SAFETY)
                 .clamp(1.0 / MOST_GROWTH, 1.0 / MOST_SHRINK);
             self.error_before = trial.error.max(1e-4);
             if !last {
@@ -407,14 +456,15 @@ impl<const N: usize> Dopri5<N> {
     }
 }
 
-/// Whether an event function went from one side of zero to the other (or
-/// onto it), not counting a start exactly on zero.
-fn changes_sign(before: f64, after: f64) -> bool {
-    before != 0.0 && (after == 0.0 || (before < 0.0) != (after < 0.0))
+/// Whether an event function fell from above zero to zero or below: an
+/// event function is positive while its switch holds, and the event is its
+/// leaving. A function that starts on or below zero (a state on the surface
+/// of the switch just taken, to rounding) and rises is no event.
+fn falls_through_zero(before: f64, after: f64) -> bool {
+    before > 0.0 && after <= 0.0
 }
 
-/// The root in [0, 1] of `g` (with `g(0) = g0`, `g(1) = g1` of opposite
-/// signs) by the Illinois method, to about 1e-13 of the interval.
+/// The root in [0, 1] of `g` (with `g(0) = g0 > 0`, `g(1) = g1 <= 0`) by the Illinois method, to about 1e-13 of the interval.
 fn illinois<G: FnMut(f64) -> f64>(mut g: G, g0: f64, g1: f64) -> f64 {
     if g1 == 0.0 {
         return 1.0;
@@ -580,7 +630,7 @@ mod tests {
     fn the_earliest_of_two_events_is_reported_and_stop_times_are_exact() {
         let mut s = Dopri5::new(0.0, [0.0], 0.5, 1.0, TIGHT);
         let mut f = |_: f64, _: &[f64; 1], d: &mut [f64; 1]| d[0] = 1.0;
-        let mut g = |_: f64, y: &[f64; 1]| [y[0] - 0.7, y[0] - 0.3];
+        let mut g = |_: f64, y: &[f64; 1]| [0.7 - y[0], 0.3 - y[0]];
         match s.advance_to(1.0, &mut f, &mut g).unwrap() {
             Stop::Event { index: 1, t } => assert!((t - 0.3).abs() < 1e-12, "{t}"),
             other => panic!("{other:?}"),
@@ -607,7 +657,7 @@ mod tests {
     #[test]
     fn the_residue_of_an_event_just_handled_is_not_reported_again() {
         let mut f = |_: f64, _: &[f64; 1], d: &mut [f64; 1]| d[0] = 1.0;
-        let mut g = |_: f64, y: &[f64; 1]| [y[0] - 0.3, y[0] - 0.7];
+        let mut g = |_: f64, y: &[f64; 1]| [0.3 - y[0], 0.7 - y[0]];
         let short = 0.3 - 1e-14;
         let mut s = Dopri5::new(0.3, [short], 0.5, 1.0, TIGHT);
         s.at_event = true;
@@ -620,6 +670,19 @@ mod tests {
             s.advance_to(2.0, &mut f, &mut g).unwrap(),
             Stop::Event { index: 0, .. }
         ));
+    }
+
+    /// An event is a fall through zero: a function that rises through zero
+    /// (the inside of a switch just entered) is not reported.
+    #[test]
+    fn only_a_fall_through_zero_is_an_event() {
+        let mut f = |_: f64, _: &[f64; 1], d: &mut [f64; 1]| d[0] = 1.0;
+        let mut g = |_: f64, y: &[f64; 1]| [y[0] - 0.3, 0.8 - y[0]];
+        let mut s = Dopri5::new(0.0, [0.0], 0.5, 1.0, TIGHT);
+        match s.advance_to(2.0, &mut f, &mut g).unwrap() {
+            Stop::Event { index: 1, t } => assert!((t - 0.8).abs() < 1e-12, "{t}"),
+            other => panic!("{other:?}"),
+        }
     }
 
     /// A right-hand side that is not finite is an error, not a hang.
