@@ -373,8 +373,45 @@ pub fn telemetry_csv(layout: &Layout, samples: &[Sample]) -> Vec<u8> {
         .map(|f| crate::results::column_name(&f.name, &f.unit))
         .collect();
     let _ = w.write_record(&header);
+    let mut field = String::new();
     for s in samples {
-        let _ = w.write_record(s.values.iter().map(|v| format!("{v}")));
+        for v in &s.values {
+            field.clear();
+            write_value(&mut field, *v);
+            let _ = w.write_field(&field);
+        }
+        let _ = w.write_record(None::<&[u8]>);
     }
     w.into_inner().unwrap_or_default()
+}
+
+/// `v` as `{v}` writes it, into `out`: most telemetry values are whole
+/// counts, which take a far shorter path than a float's shortest digits.
+fn write_value(out: &mut String, v: f64) {
+    use std::fmt::Write;
+    // Exactly representable whole numbers print as integers either way
+    // (−0 keeps its sign, so it takes the float path).
+    if v.fract() == 0.0 && v.abs() < 1e15 && !(v == 0.0 && v.is_sign_negative()) {
+        let _ = write!(out, "{}", v as i64);
+    } else {
+        let _ = write!(out, "{v}");
+    }
+}
+
+#[cfg(test)]
+mod telemetry_tests {
+    use super::write_value;
+
+    /// The short path for whole numbers writes exactly what `{v}` does.
+    #[test]
+    fn values_are_written_as_display_writes_them() {
+        for v in [
+            0.0, -0.0, 1.0, -1.0, 123.0, -32768.0, 1e14, 9.99e14, 1e15, 1e16, 0.5, -2.25,
+            1e-7, 3.3, f64::NAN, f64::INFINITY, -f64::INFINITY, 14.375, 0.1 + 0.2,
+        ] {
+            let mut out = String::new();
+            write_value(&mut out, v);
+            assert_eq!(out, format!("{v}"), "{v:?}");
+        }
+    }
 }

@@ -350,6 +350,8 @@ pub struct Simulator {
     pub(crate) step: f64,
     pub(crate) state: State,
     pub(crate) normal_moment_arm: f64,
+    /// The friction radius of eq. 11, m.
+    friction_radius: f64,
     /// `I_b + k b²`, `k l²` and `k b l`: the mass matrix's constant parts.
     pub(crate) inertia_terms: (f64, f64, f64),
     pub(crate) tether: Option<Tether>,
@@ -362,6 +364,7 @@ impl Simulator {
     pub fn new(params: RobotParams, initial: State, step: f64) -> Self {
         Simulator {
             normal_moment_arm: params.total_mass() * GRAVITY * params.friction_radius(),
+            friction_radius: params.friction_radius(),
             inertia_terms: {
                 let (k, b, l) = (
                     params.reduced_mass(),
@@ -492,8 +495,12 @@ impl Simulator {
     ) -> f64 {
         let limit = ground.mu_kinetic * self.normal_moment_arm;
         if ground.feet_sliding() {
-            let sideways = (theta_dot - ground.legs_yaw_rate) * self.params.friction_radius();
-            return -limit * sideways / sideways.hypot(ground.slip_speed);
+            let sideways = (theta_dot - ground.legs_yaw_rate) * self.friction_radius;
+            // √(u² + v²) rather than `hypot`: speeds of metres a second
+            // neither overflow nor underflow, and this runs at every
+            // evaluation of a running robot's right-hand side.
+            let slip = (sideways * sideways + ground.slip_speed * ground.slip_speed).sqrt();
+            return -limit * sideways / slip;
         }
         match body {
             BodyContact::Stuck => 0.0,
