@@ -1,8 +1,11 @@
 //! Benchmark of the paper campaign on the emulated station in virtual time
-//! (issue 5): wall seconds for `rig run protocols/paper.toml`, trials per
-//! wall second, and robot-seconds (the run's virtual clock, from its
-//! journal) per wall second. `cargo bench --bench campaign`; a plain
-//! `cargo test --benches` runs it once as a smoke test.
+//! (issues 5 and 18): wall seconds for `rig run protocols/paper.toml`,
+//! trials per wall second, and robot-seconds (the run's virtual clock, from
+//! its journal) per wall second, with the default jobs (one per core) and
+//! with one; then how wall time grows with a battery's size, to 1000
+//! trials. The machine's load average is printed before and after.
+//! `cargo bench --bench campaign`; a plain `cargo test --benches` runs it
+//! once as a smoke test.
 
 use std::path::Path;
 use std::process::Command;
@@ -13,18 +16,44 @@ fn main() {
     let repeats = if full { 5 } else { 1 };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = std::env::temp_dir().join(format!("rig-bench-campaign-{}", std::process::id()));
+    let load = || {
+        std::fs::read_to_string("/proc/loadavg")
+            .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+            .unwrap_or_default()
+    };
+    let load_before = load();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut walls = Vec::new();
+    let mut walls_one = Vec::new();
     let (mut trials, mut robot_s) = (0usize, 0.0f64);
-    for _ in 0..repeats {
+    // Interleaved: the default jobs, then one job, each round.
+    for round in 0..2 * repeats {
+        let one_job = round % 2 == 1;
         let _ = std::fs::remove_dir_all(&out);
         let start = Instant::now();
+        let jobs = if one_job {
+            "1".to_string()
+        } else {
+            cores.to_string()
+        };
         let status = Command::new(env!("CARGO_BIN_EXE_rig"))
-            .args(["run", "protocols/paper.toml", "--quiet", "--out"])
+            .args([
+                "run",
+                "protocols/paper.toml",
+                "--quiet",
+                "--jobs",
+                &jobs,
+                "--out",
+            ])
             .arg(&out)
             .current_dir(root)
             .output()
             .expect("rig runs");
-        walls.push(start.elapsed().as_secs_f64());
+        if one_job {
+            walls_one.push(start.elapsed().as_secs_f64());
+        } else {
+            walls.push(start.elapsed().as_secs_f64());
+        }
         assert!(
             status.status.success(),
             "{}",
@@ -47,10 +76,13 @@ fn main() {
             .unwrap_or(0.0);
     }
     walls.sort_by(f64::total_cmp);
+    walls_one.sort_by(f64::total_cmp);
     let median = walls[walls.len() / 2];
+    let median_one = walls_one[walls_one.len() / 2];
     println!(
-        "paper campaign on the emulated station, virtual time ({} runs of the release binary)",
-        walls.len()
+        "paper campaign on the emulated station, virtual time ({} runs of the release binary with {cores} jobs, one per core, and {} with one, interleaved)",
+        walls.len(),
+        walls_one.len()
     );
     println!(
         "wall time: median {median:.2} s (fastest {:.2}, slowest {:.2}); target under 60 s",
@@ -62,13 +94,16 @@ fn main() {
         trials as f64 / median
     );
     println!(
-        "{robot_s:.0} robot-seconds: {:.0} robot-seconds per wall second",
-        robot_s / median
+        "{robot_s:.0} robot-seconds: {:.0} robot-seconds per wall second with {cores} jobs (target 750); {:.0} with one (median {median_one:.2} s, {:.2}-{:.2})",
+        robot_s / median,
+        robot_s / median_one,
+        walls_one[0],
+        walls_one[walls_one.len() - 1]
     );
-    println!("SUMMARY paper_campaign_wall_s={median:.2} target=60");
     // How wall time grows with the size of a battery (open loop at 10 Hz).
     println!("open-loop battery at 10 Hz, by trials per battery (one run each):");
-    println!("trials   wall s   trials/s   ms per trial");
+    println!("trials   wall s   trials/s   ms per trial   (jobs: one per core)");
+    let mut battery_1000 = f64::NAN;
     for trials in if full { vec![10, 100, 1000] } else { vec![10] } {
         let dir = out.join(format!("scale-{trials}"));
         std::fs::create_dir_all(&dir).unwrap();
@@ -92,6 +127,9 @@ fn main() {
             "{}",
             String::from_utf8_lossy(&status.stderr)
         );
+        if trials == 1000 {
+            battery_1000 = wall;
+        }
         println!(
             "{trials:<8} {wall:>6.2}   {:>8.1}   {:>12.2}",
             trials as f64 / wall,
@@ -99,6 +137,14 @@ fn main() {
         );
     }
     let _ = std::fs::remove_dir_all(&out);
+    println!(
+        "load average (1, 5, 15 min) before: {load_before}; after: {}",
+        load()
+    );
+    println!(
+        "SUMMARY paper_campaign_wall_s={median:.2} robot_s_per_wall_s={:.0} battery_1000_wall_s={battery_1000:.2}",
+        robot_s / median
+    );
     if !full {
         println!("(one run: a smoke test; `cargo bench --bench campaign` measures)");
     }

@@ -1,22 +1,31 @@
 #!/usr/bin/env bash
 # Run every benchmark and write reports/benchmarks.md: the machine, the date,
 # the commands, each benchmark's own output (medians with their spread), and
-# the targets of issue 8 with whether they are met.
+# the targets of issues 8, 17 and 18 with whether they are met.
 #
 #   benches/run.sh
 #
-# Installs SciPy (into target/scipy-venv, from PyPI) for the model comparison.
+# Installs what the comparisons need: SciPy and numba (into
+# target/scipy-venv, from PyPI), and Debian's libgsl-dev, against which it
+# builds benches/gsl_model.c (into target/gsl_model).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=target/scipy-venv
-if ! "$venv/bin/python" -c "import scipy, numpy" 2>/dev/null; then
+if ! "$venv/bin/python" -c "import scipy, numpy, numba" 2>/dev/null; then
   python3 -m venv "$venv"
-  "$venv/bin/pip" install -q --disable-pip-version-check scipy numpy
+  "$venv/bin/pip" install -q --disable-pip-version-check scipy numpy numba
 fi
 export RIG_PYTHON="$PWD/$venv/bin/python"
+if [ ! -f /usr/include/gsl/gsl_odeiv2.h ]; then
+  sudo=$([ "$(id -u)" = 0 ] || echo sudo)
+  $sudo apt-get install -y -q libgsl-dev >&2
+fi
+mkdir -p target
+cc -O3 -march=native benches/gsl_model.c -lgsl -lgslcblas -lm -o target/gsl_model
+export RIG_GSL_MODEL="$PWD/target/gsl_model"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-benches=(model model_vs_scipy link link_matrix campaign daemon ci)
+benches=(model model_vs_scipy link link_matrix campaign daemon ci accuracy)
 for b in "${benches[@]}"; do
   echo "benches/run.sh: cargo bench --bench $b" >&2
   cargo bench --bench "$b" >"$out/$b.txt" 2>"$out/$b.err" || { cat "$out/$b.err" >&2; exit 1; }
@@ -27,6 +36,11 @@ verdict() { # value target direction(min|max)
   awk -v v="$1" -v t="$2" -v d="$3" 'BEGIN { ok = (d == "min") ? (v >= t) : (v <= t); print ok ? "met" : "missed" }'
 }
 speedup=$(value model_speedup_vs_scipy)
+vs_gsl=$(value model_vs_gsl)
+vs_numba=$(value model_vs_numba)
+robot_rate=$(value robot_s_per_wall_s)
+battery=$(value battery_1000_wall_s)
+within=$(value accuracy_share_within_1e-4_of_1us)
 fraction=$(value readback_fraction_of_line)
 wall=$(value paper_campaign_wall_s)
 matrix=$(value link_matrix_all_cells_pass)
@@ -43,7 +57,12 @@ quiet=$(value compare_seed_pairs_quiet)
   echo
   echo "| target (issue 8) | measured | target | |"
   echo "|---|---|---|---|"
-  echo "| model against SciPy at matched accuracy (slower of the two trials) | ${speedup}x faster | 50x | $(verdict "$speedup" 50 min) |"
+  echo "| model against SciPy solve_ivp at matched accuracy (slower of the two trials) | ${speedup}x faster | 50x | $(verdict "$speedup" 50 min) |"
+  echo "| model against C with GSL (issue 18; the less favourable flick, median times) | ${vs_gsl}x | 1x | $(verdict "$vs_gsl" 1 min) |"
+  echo "| model against SciPy odeint with a numba right-hand side (issue 18) | ${vs_numba}x faster | 10x | $(verdict "$vs_numba" 10 min) |"
+  echo "| paper campaign, robot-seconds per wall second (issue 18, one job per core) | $robot_rate | 750 | $(verdict "$robot_rate" 750 min) |"
+  echo "| 1000-trial open-loop battery, wall time (issue 18) | ${battery} s | 4 s | $(verdict "$battery" 4 max) |"
+  echo "| paper campaign: share of trial values within 1e-4 of a 1 µs fixed-step run (issue 18) | $within | 1 | $(verdict "$within" 1 min) |"
   echo "| telemetry read-back, fraction of the serial line (lower of 57600 and 230400 baud) | $fraction | 0.9 | $(verdict "$fraction" 0.9 min) |"
   echo "| paper campaign, wall time on the emulated station | ${wall} s | 60 s | $(verdict "$wall" 60 max) |"
   echo "| link matrix (issue 14): every cell finishes every campaign with every sample, none corrupt, none twice | $([ "$matrix" = 1 ] && echo yes || echo no) | yes | $([ "$matrix" = 1 ] && echo met || echo missed) |"
@@ -52,8 +71,12 @@ quiet=$(value compare_seed_pairs_quiet)
   echo "| protocols/ci.toml (issue 17), wall time on the emulated station | ${ci_wall} s | 60 s | $(verdict "$ci_wall" 60 max) |"
   echo "| rig compare (issue 17): seed pairs of ci.toml with no significant difference | $quiet of 20 | 18 of 20 | $(verdict "$quiet" 18 min) |"
   echo
-  if [ "$(verdict "$speedup" 50 min)" = missed ]; then
-    echo "Where the model misses its target: rig integrates with fixed-step RK4 at about 100 ns a step (four sin/cos a step dominate), and needs a 250 µs step to stay within 1e-6 of its own 1 µs result on the friction trial (the motor's kink and the stick-to-slide switch at the start cost accuracy), where SciPy's adaptive 8th-order DOP853 takes few, large steps on the smooth sliding motion. On the free-fall trial rig runs at a 500 µs step and the ratio is higher. See the model_vs_scipy output below."
+  if [ "$(verdict "$vs_gsl" 1 min)" = missed ]; then
+    echo "Where the model misses its target against C: on one flick GSL's best stepper is faster at the same accuracy. rig's step carries what the C right-hand side does not: seven components (the motor's work, and cos ψ and sin ψ carried to spare the trigonometry, beside the four of eq. 7) and eight event functions (both stops, stick and slip, the motor's two kinks) tested at every step, with each switch located and taken; the C code has no stops, no stick phase and takes the kinks by step rejection. See the model_vs_scipy output below for both flicks."
+    echo
+  fi
+  if [ "$(verdict "$within" 1 min)" = missed ]; then
+    echo "Where the accuracy target is missed, and why it cannot be met as stated: a fixed step takes each switch (a stop, a kink, stick or slip) at the end of the step it falls in, an error of the order of the step, so the 1 µs run is itself off by about 1e-4 in the trials with many switches (the 2 µs run differs from it as much as from the adaptive runs); and the firmware's closed loops act on whole sensor counts, so a difference of 1e-10 in the physics can flip a count and a closed-loop trial's course (the adaptive runs at rtol 1e-9 and 1e-11 differ in a few trials by percent while most agree to 1e-14). The accuracy output below gives each pair."
     echo
   fi
   for b in "${benches[@]}"; do

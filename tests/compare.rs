@@ -1,6 +1,7 @@
-//! `rig compare RUN_A RUN_B` end to end (issue 17): two seeds of one
-//! campaign compare without a significant difference and with only the
-//! seed different in their provenance; weaker tail gains are found worse,
+//! `rig compare RUN_A RUN_B` end to end (issue 17): a run and its repeat at
+//! the same seed compare without a difference anywhere; two seeds compare
+//! with findings that agree with their own intervals and Holm p values and
+//! only the seed different in their provenance; weaker tail gains are found worse,
 //! which `--fail-if-worse` turns into exit 1 (and the other way round is
 //! found better); runs that differ in more than one thing are warned of;
 //! a folder that is not a run is refused. How often two seeds compare as
@@ -78,20 +79,68 @@ fn findings(out: &Path) -> Vec<(String, String)> {
 }
 
 #[test]
-fn two_seeds_of_one_campaign_show_no_significant_difference() {
+fn a_repeat_shows_no_difference_and_two_seeds_agree_with_their_own_numbers() {
     let dir = scratch("compare-seeds");
     let file = campaign(&dir, "ctl", None);
     let (a, b) = (run(&dir, &file, 1), run(&dir, &file, 2));
-    let out = dir.join("cmp");
-    let (code, stdout, stderr) = compare(&a, &b, &out, &["--fail-if-worse"]);
+    // The same seed again: the same results, so nothing may differ.
+    let again = {
+        let out = dir.join("runs-again");
+        let (code, stdout, stderr) = rig(&[
+            "run",
+            file.to_str().unwrap(),
+            "--seed",
+            "1",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        only_dir(&out)
+    };
+    let same = dir.join("cmp-same");
+    let (code, stdout, stderr) = compare(&a, &again, &same, &["--fail-if-worse"]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     assert_eq!(
-        findings(&out),
+        findings(&same),
         vec![
             ("turns".into(), "no significant difference".into()),
             ("step".into(), "no significant difference".into()),
         ],
         "{stdout}"
+    );
+    // Two seeds: each finding is what its own numbers say (a 5 % test
+    // flags about one condition in twenty between seeds; how often over many
+    // pairs is measured in benches/ci.rs).
+    let out = dir.join("cmp");
+    let (code, stdout, stderr) = compare(&a, &b, &out, &["--fail-if-worse"]);
+    let text = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let head = reader.headers().unwrap().clone();
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
+    let mut worse = false;
+    for r in reader.records() {
+        let r = r.unwrap();
+        let p: f64 = r[col("p_holm")].parse().unwrap();
+        let difference: f64 = r[col("difference")].parse().unwrap();
+        let finding = &r[col("finding")];
+        if p >= 0.05 {
+            assert_eq!(finding, "no significant difference", "{stdout}");
+        } else {
+            // Both statistics here are errors or times: lower is better.
+            let expected = if difference < 0.0 {
+                "better in b"
+            } else {
+                "worse in b"
+            };
+            assert_eq!(finding, expected, "{stdout}");
+            worse |= finding == "worse in b";
+        }
+    }
+    assert_eq!(
+        code,
+        i32::from(worse),
+        "--fail-if-worse: {stdout}\n{stderr}"
     );
     assert!(
         !stderr.contains("warning"),

@@ -2,11 +2,13 @@
 //! declared unknown of the prior robot file moved to a known value runs the
 //! free-fall and open-loop trials; the calibration, started from the prior
 //! file and run with other seeds than the data, must put each true value
-//! inside its 95 % interval. Two data seeds. The twin runs in virtual time
-//! through the whole driver.
+//! inside its interval. Two data seeds of four unknowns are eight claims:
+//! each is judged at the family-wise 95 % level (Bonferroni, each interval
+//! at 1 − 0.05/8), since eight 95 % intervals all hold only two times in
+//! three. The twin runs in virtual time through the whole driver.
 
 use rig_analysis::calibrate::{Problem, Target, TargetMeasure, calibrate, set_value};
-use rig_analysis::stats::describe;
+use rig_analysis::stats::{describe, t_quantile};
 use rig_analysis::trials::PaperTrials;
 use rig_campaign::fixtures::parse_robot;
 use rig_campaign::load_station;
@@ -31,13 +33,18 @@ trials = 8
 ttest = false
 "#;
 
+/// Interval claims the two tests make: four unknowns, two data seeds.
+const CLAIMS: f64 = 8.0;
+
 fn recovers(data_seed: u64) {
     let robot_path = root().join("fixtures/robots/taylroach-prior.toml");
     let prior = std::fs::read_to_string(&robot_path).unwrap();
     let start = parse_robot(&robot_path, &prior, None).unwrap();
     assert_eq!(start.unknowns.len(), 4, "every unknown of the prior file");
     // The truth: each unknown moved well away from where the fit starts,
-    // near where the paper's own numbers put them.
+    // near where the paper's own numbers put them; the running friction to
+    // 0.55 of its start (0.7 left the start inside its family-wise interval
+    // on seed 11, where the test would prove nothing).
     let truth_values: Vec<f64> = start
         .unknowns
         .iter()
@@ -46,7 +53,7 @@ fn recovers(data_seed: u64) {
                 * match u.key.as_str() {
                     "drivetrain.efficiency" => 0.75,
                     "twin.ground.decay_hz" => 0.65,
-                    "twin.ground.mu_running" => 0.7,
+                    "twin.ground.mu_running" => 0.55,
                     _ => 1.3,
                 }
         })
@@ -117,17 +124,21 @@ fn recovers(data_seed: u64) {
         progress: None,
     };
     let fit = calibrate(&problem).unwrap();
+    // The fit's 95 % half-widths are t(0.975, n − 1) standard errors, n the
+    // trials of a target; the family's are t(1 − 0.025/8, n − 1).
+    let df = (problem.trials - 1) as f64;
+    let family = t_quantile(1.0 - 0.025 / CLAIMS, df) / t_quantile(0.975, df);
     for (f, truth) in fit.fitted.iter().zip(&truth_values) {
+        let half_width = f.ci95 * family;
         assert!(
-            (f.value - truth).abs() <= f.ci95,
-            "seed {data_seed}: {} fitted {} ± {} does not hold the true {truth} (started at {})",
+            (f.value - truth).abs() <= half_width,
+            "seed {data_seed}: {} fitted {} ± {half_width} (family-wise 95 %) does not hold the true {truth} (started at {})",
             f.key,
             f.value,
-            f.ci95,
             f.start
         );
         assert!(
-            (f.start - truth).abs() > f.ci95,
+            (f.start - truth).abs() > half_width,
             "seed {data_seed}: {} started inside its own interval: the test would prove nothing",
             f.key
         );

@@ -406,8 +406,25 @@ mod telemetry_tests {
     #[test]
     fn values_are_written_as_display_writes_them() {
         for v in [
-            0.0, -0.0, 1.0, -1.0, 123.0, -32768.0, 1e14, 9.99e14, 1e15, 1e16, 0.5, -2.25,
-            1e-7, 3.3, f64::NAN, f64::INFINITY, -f64::INFINITY, 14.375, 0.1 + 0.2,
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            123.0,
+            -32768.0,
+            1e14,
+            9.99e14,
+            1e15,
+            1e16,
+            0.5,
+            -2.25,
+            1e-7,
+            3.3,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            14.375,
+            0.1 + 0.2,
         ] {
             let mut out = String::new();
             write_value(&mut out, v);
