@@ -251,3 +251,66 @@ fn ctrl_c_mid_trial_stops_the_robot_first() {
     );
     std::fs::remove_dir_all(out).ok();
 }
+
+/// Ctrl-C while a battery's trials run in parallel (virtual time, two
+/// jobs): the run stops within the battery, journals the interruption and
+/// keeps the trials already journaled, rather than finishing the battery
+/// first (the runtime's one thread is busy taking the trials in order, so
+/// the signal must not need it).
+#[test]
+fn ctrl_c_stops_trials_running_in_parallel() {
+    let out = scratch("sigint-parallel");
+    let campaign = out.join("many.toml");
+    std::fs::write(
+        &campaign,
+        "name = \"many\"\n[[protocol]]\nkind = \"open-loop-battery\"\nname = \"many\"\nleg_hz = [10, 11, 12, 13]\ntrials = 1000\n",
+    )
+    .unwrap();
+    let runs = out.join("runs");
+    let child = rig_command()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--out",
+            runs.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first trials to be journaled, then interrupt.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        assert!(Instant::now() < deadline, "no trial was ever journaled");
+        if let Ok(mut entries) = std::fs::read_dir(&runs)
+            && let Some(Ok(entry)) = entries.next()
+            && journal(&entry.path()).trials().len() >= 3
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("interrupted during many"), "{stderr}");
+    let events = journal(&only_dir(&runs));
+    let done = events.trials().len();
+    assert!(
+        done < 4000,
+        "the battery ran to its end ({done} trials) before the interruption"
+    );
+    assert!(
+        events.events().any(|e| matches!(e, Event::Interrupted(_))),
+        "the journal says so"
+    );
+    std::fs::remove_dir_all(out).ok();
+}

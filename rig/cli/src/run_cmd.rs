@@ -4,7 +4,7 @@
 //! directory. Ctrl-C or SIGTERM stops the robot and releases the brake
 //! before the command exits, and says so. `rig check FILE` validates.
 
-use crate::signals::shutdown_signal;
+use crate::signals::cancel_on_shutdown;
 use crate::table::Table;
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -383,14 +383,15 @@ fn run_stoppable(
         .start_paused(station.virtual_time())
         .build()
         .context("starting the async runtime")?;
-    Ok(runtime.block_on(async {
-        let (stop, cancel) = tokio::sync::watch::channel(false);
-        tokio::spawn(async move {
-            shutdown_signal().await;
-            let _ = stop.send(true);
-        });
-        run_campaign(campaign, station, options, observer, &PaperTrials, cancel).await
-    }))
+    let cancel = cancel_on_shutdown();
+    Ok(runtime.block_on(run_campaign(
+        campaign,
+        station,
+        options,
+        observer,
+        &PaperTrials,
+        cancel,
+    )))
 }
 
 /// Run `campaign` once per seed, quietly, then the stability table.

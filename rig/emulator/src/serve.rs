@@ -120,15 +120,19 @@ struct LinkClock {
     reset_after_ms: Option<u64>,
     /// Ticks whose radio work is done.
     io_ticks: u64,
+    /// The twin's clock when the loop started (a twin may have run before
+    /// it is served): its clock reads `clock0 + k + 1` in tick `k`.
+    clock0: u64,
 }
 
 impl LinkClock {
     /// The first tick from `io_ticks` on that may have something for the
     /// link without new bytes from the host: what the twin and the radio
-    /// have due, and the reset fault. The twin's clock reads `k + 1` in
-    /// tick `k`, so a thing due at clock `c` falls in tick `c − 1`.
+    /// have due, and the reset fault. The twin's clock reads
+    /// `clock0 + k + 1` in tick `k`, so a thing due at clock `c` falls in
+    /// tick `c − clock0 − 1`.
     fn next_due_tick(&self, twin: &RobotTwin) -> u64 {
-        let clock = self.io_ticks;
+        let clock = self.clock0 + self.io_ticks;
         let due = [
             twin.next_due_ms(),
             self.radio.next_due_ms(clock),
@@ -138,9 +142,9 @@ impl LinkClock {
         let tick = due
             .into_iter()
             .flatten()
-            .map(|at| at.saturating_sub(1))
+            .map(|at| at.saturating_sub(self.clock0 + 1))
             .min()
-            .unwrap_or(clock + 3_600_000);
+            .unwrap_or(self.io_ticks + 3_600_000);
         tick.max(self.io_ticks)
     }
 
@@ -312,12 +316,14 @@ where
         in_flight,
         reset_after_ms: options.faults.reset_after.map(|at| at.as_millis() as u64),
         io_ticks: 0,
+        clock0: 0,
     };
     let epoch = tokio::time::Instant::now();
     {
         let mut served = twin.lock_served();
         served.epoch = Some(epoch);
         served.ticks = 0;
+        link.clock0 = served.twin.clock_ms();
     }
     let mut buf = vec![0u8; 4096];
     let result = loop {
@@ -375,6 +381,8 @@ where
             break Ok(());
         }
     };
+    // Nobody runs the twin's loop any more: a look at it no longer ticks.
+    twin.lock_served().epoch = None;
     drop(line);
     let _ = write_task.await;
     result

@@ -1,8 +1,9 @@
 //! The serve loop wakes only when something is due on the link; this shows
 //! that what goes on the link, and when, is what waking every millisecond
 //! gives. The same trials (clean, lossy, delayed, paced to the baud rate,
-//! and with the robot lifted mid-run by a hand that locks the twin) run
-//! both ways in paused time; every byte each way, with the virtual
+//! on a twin that ran a while before it was served, with a reset fault, and
+//! with the robot lifted mid-run by a hand that locks the twin) run both
+//! ways in paused time; every byte each way, with the virtual
 //! millisecond it crossed the pipe, must be the same, and so must the
 //! samples read back and the twin's physics at the end.
 
@@ -99,7 +100,7 @@ struct Run {
 
 /// A free-fall style trial: lift the robot (locking the twin while the
 /// serve loop sleeps), erase, a tail flick recorded, read back, put down.
-async fn run(options: ServeOptions, seed: u64) -> Run {
+async fn run(options: ServeOptions, seed: u64, ran_before_ms: u32) -> Run {
     let (host, robot_side) = tokio::io::duplex(1 << 16);
     let log: Log = Arc::default();
     let tap = Tap {
@@ -107,7 +108,11 @@ async fn run(options: ServeOptions, seed: u64) -> Run {
         log: log.clone(),
         start: Instant::now(),
     };
-    let twin = SharedTwin::new(RobotTwin::new(twin_config(seed)));
+    let mut fresh = RobotTwin::new(twin_config(seed));
+    for _ in 0..ran_before_ms {
+        fresh.tick();
+    }
+    let twin = SharedTwin::new(fresh);
     tokio::spawn(serve_robot(robot_side, twin.clone(), options));
     let link = RobotLink::new(0x2052, Layout::builtin("taylroach-v1").unwrap());
     let mut robot = ImageprocRobot::new(tap, link);
@@ -136,8 +141,10 @@ async fn run(options: ServeOptions, seed: u64) -> Run {
     // Down on the floor again while the tail still swings.
     lift(&twin, false);
     tokio::time::sleep(Duration::from_millis(400)).await;
-    let samples = robot.read_back(150, &mut |_| {}).await.unwrap();
-    robot.stop().await.unwrap();
+    // A reset fault may have cost the recording: then no samples, the same
+    // way both times.
+    let samples = robot.read_back(150, &mut |_| {}).await.unwrap_or_default();
+    let _ = robot.stop().await;
     tokio::time::sleep(Duration::from_millis(20)).await;
     let t = twin.lock().unwrap();
     let end = *t.physics();
@@ -162,12 +169,18 @@ fn lift(twin: &SharedTwin, airborne: bool) {
 }
 
 async fn same_both_ways(options: ServeOptions, seed: u64) {
+    same_both_ways_after(options, seed, 0).await;
+}
+
+async fn same_both_ways_after(options: ServeOptions, seed: u64, ran_before_ms: u32) {
+    let options_reset = options.faults.reset_after;
     let every = run(
         ServeOptions {
             every_tick: true,
             ..options.clone()
         },
         seed,
+        ran_before_ms,
     )
     .await;
     let due = run(
@@ -176,6 +189,7 @@ async fn same_both_ways(options: ServeOptions, seed: u64) {
             ..options
         },
         seed,
+        ran_before_ms,
     )
     .await;
     assert!(
@@ -183,7 +197,9 @@ async fn same_both_ways(options: ServeOptions, seed: u64) {
         "a real exchange: {} bytes",
         every.log.len()
     );
-    assert_eq!(every.samples.len(), 150);
+    if options_reset.is_none() {
+        assert_eq!(every.samples.len(), 150);
+    }
     if let Some(i) = (0..every.log.len().min(due.log.len())).find(|&i| every.log[i] != due.log[i]) {
         panic!(
             "byte {i} differs: every tick {:?}, on due {:?}",
@@ -224,6 +240,39 @@ async fn a_paced_link_is_the_same_byte_for_byte() {
             ..ServeOptions::default()
         },
         8,
+    )
+    .await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_twin_that_ran_before_it_was_served_is_the_same_byte_for_byte() {
+    let faults = FaultConfig {
+        reply_delay: Duration::from_millis(3),
+        ..FaultConfig::default()
+    };
+    same_both_ways_after(
+        ServeOptions {
+            faults,
+            ..ServeOptions::default()
+        },
+        4,
+        1234,
+    )
+    .await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_reset_mid_trial_is_the_same_byte_for_byte() {
+    let faults = FaultConfig {
+        reset_after: Some(Duration::from_millis(700)),
+        ..FaultConfig::default()
+    };
+    same_both_ways(
+        ServeOptions {
+            faults,
+            ..ServeOptions::default()
+        },
+        6,
     )
     .await;
 }

@@ -268,6 +268,17 @@ impl Simulator {
         observe: &mut dyn FnMut(&State),
     ) {
         let t_end = self.state.time + duration;
+        // An effort past full is full, as the fixed step's torque has it.
+        let clamped = Inputs {
+            tail_effort: inputs.tail_effort.clamp(-1.0, 1.0),
+            ..*inputs
+        };
+        let inputs = &clamped;
+        // The fixed step's own checks first: a tail past a stop goes back
+        // on it, a slide labelled against its rate comes to rest. Never so
+        // after a switch taken as it should be; a safety net if one was
+        // missed, so it cannot carry on.
+        self.recover_missed_switches(ground);
         self.settle(inputs, ground, None);
         let mut modes = self.modes(inputs);
         let mut ode = Dopri5::new(
@@ -345,6 +356,22 @@ impl Simulator {
             self.follow_sliding_anchor(sign);
         }
         self.label_frictionless_slide(ground);
+    }
+
+    /// A free tail moving on past a stop goes back on it, with the impact;
+    /// a Coulomb slide labelled against its yaw rate comes to rest. Neither
+    /// happens after switches taken as they should be (the stop's own
+    /// rounding, a nanoradian, is let be).
+    fn recover_missed_switches(&mut self, ground: &Ground) {
+        let (s, stops) = (self.state, self.params.tail);
+        if s.tail == TailContact::Free {
+            let past_max = s.psi() > stops.stop_max + 1e-9 && s.psi_dot() > 0.0;
+            let past_min = s.psi() < stops.stop_min - 1e-9 && s.psi_dot() < 0.0;
+            if past_max || past_min {
+                self.hit_stops(0.0);
+            }
+        }
+        self.stop_sliding_body_that_reversed(ground);
     }
 
     /// Counts of switches and work since the simulator was made.

@@ -716,7 +716,7 @@ impl Simulator {
     /// zero during the step comes to rest, through a friction impulse on the
     /// body row alone (so the tail's share of the momentum stays right); the
     /// next step's contact check decides whether it stays stuck.
-    fn stop_sliding_body_that_reversed(&mut self, ground: &Ground) {
+    pub(crate) fn stop_sliding_body_that_reversed(&mut self, ground: &Ground) {
         if ground.feet_sliding() {
             // Smooth friction vanishes at zero rate: nothing to catch.
             return;
@@ -765,7 +765,7 @@ impl Simulator {
     /// conserved (the impulse is internal) and the relative speed reverses,
     /// scaled by the restitution.
     /// A rebound slower than `min_bounce` (rad/s) ends at rest on the stop.
-    fn hit_stops(&mut self, min_bounce: f64) {
+    pub(crate) fn hit_stops(&mut self, min_bounce: f64) {
         let tail = self.params.tail;
         let s = self.state;
         if s.tail != TailContact::Free {

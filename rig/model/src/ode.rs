@@ -405,7 +405,9 @@ impl<const N: usize> Dopri5<N> {
             let y0 = self.y;
             let t1 = t0 + h;
             let g_end = g(t1, &trial.y1);
-            let residue = 1e-10 * (1.0 + t0.abs());
+            // A crossing this soon after an event is that event's own
+            // residue: the located time is exact to far less than this.
+            let residue = 64.0 * f64::EPSILON * (1.0 + t0.abs()) + 1e-13 * h;
             let at_event = self.at_event;
             let crossing = (0..M)
                 .filter(|&i| falls_through_zero(g_start[i], g_end[i]))
