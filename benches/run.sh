@@ -26,13 +26,19 @@ export RIG_GSL_MODEL="$PWD/target/gsl_model"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 benches=(model model_vs_scipy link link_matrix campaign daemon ci accuracy)
+# RIG_BENCHES="model campaign" runs only those; the others are reported as
+# not run this time.
+if [ -n "${RIG_BENCHES:-}" ]; then
+  read -r -a benches <<<"$RIG_BENCHES"
+fi
 for b in "${benches[@]}"; do
   echo "benches/run.sh: cargo bench --bench $b" >&2
   cargo bench --bench "$b" >"$out/$b.txt" 2>"$out/$b.err" || { cat "$out/$b.err" >&2; exit 1; }
 done
 summary() { grep -h "^SUMMARY" "$out"/*.txt | sed 's/^SUMMARY //'; }
-value() { summary | tr ' ' '\n' | grep "^$1=" | head -1 | cut -d= -f2; }
+value() { v=$(summary | tr ' ' '\n' | grep "^$1=" | head -1 | cut -d= -f2); echo "${v:-not run}"; }
 verdict() { # value target direction(min|max)
+  [ "$1" = "not run" ] && { echo "not run this time"; return; }
   awk -v v="$1" -v t="$2" -v d="$3" 'BEGIN { ok = (d == "min") ? (v >= t) : (v <= t); print ok ? "met" : "missed" }'
 }
 speedup=$(value model_speedup_vs_scipy)
@@ -65,7 +71,11 @@ quiet=$(value compare_seed_pairs_quiet)
   echo "| paper campaign: share of trial values within 1e-4 of a 1 µs fixed-step run (issue 18) | $within | 1 | $(verdict "$within" 1 min) |"
   echo "| telemetry read-back, fraction of the serial line (lower of 57600 and 230400 baud) | $fraction | 0.9 | $(verdict "$fraction" 0.9 min) |"
   echo "| paper campaign, wall time on the emulated station | ${wall} s | 60 s | $(verdict "$wall" 60 max) |"
-  echo "| link matrix (issue 14): every cell finishes every campaign with every sample, none corrupt, none twice | $([ "$matrix" = 1 ] && echo yes || echo no) | yes | $([ "$matrix" = 1 ] && echo met || echo missed) |"
+  if [ "$matrix" = "not run" ]; then
+    echo "| link matrix (issue 14): every cell finishes every campaign with every sample, none corrupt, none twice | not run this time | yes | not run this time |"
+  else
+    echo "| link matrix (issue 14): every cell finishes every campaign with every sample, none corrupt, none twice | $([ "$matrix" = 1 ] && echo yes || echo no) | yes | $([ "$matrix" = 1 ] && echo met || echo missed) |"
+  fi
   echo "| link matrix: read-back line fill without faults (lowest trial) | $fill_clean | 0.9 | $(verdict "$fill_clean" 0.9 min) |"
   echo "| link matrix: read-back line fill with 2 % of frames dropped (lowest trial) | $fill_drop | 0.6 | $(verdict "$fill_drop" 0.6 min) |"
   echo "| protocols/ci.toml (issue 17), wall time on the emulated station | ${ci_wall} s | 60 s | $(verdict "$ci_wall" 60 max) |"
@@ -76,7 +86,7 @@ quiet=$(value compare_seed_pairs_quiet)
     echo
   fi
   if [ "$(verdict "$within" 1 min)" = missed ]; then
-    echo "Where the accuracy target is missed, and why it cannot be met as stated: a fixed step takes each switch (a stop, a kink, stick or slip) at the end of the step it falls in, an error of the order of the step, so the 1 µs run is itself off by about 1e-4 in the trials with many switches (the 2 µs run differs from it as much as from the adaptive runs); and the firmware's closed loops act on whole sensor counts, so a difference of 1e-10 in the physics can flip a count and a closed-loop trial's course (the adaptive runs at rtol 1e-9 and 1e-11 differ in a few trials by percent while most agree to 1e-14). The accuracy output below gives each pair."
+    echo "Where the accuracy target is missed, and why it cannot be met as stated: a fixed step takes each switch (a stop, a kink, stick or slip) at the end of the step it falls in, an error of the order of the step, and the firmware's closed loops act on whole sensor counts, so that error flips a count now and then and a trial's course with it. The adaptive runs at rtol 1e-9 and 1e-11 agree to 1e-10 or better in every value; the fixed step moves towards them as it shrinks (2 µs to 1 µs: the closed-loop median gap from 9e-5 to 1e-5), but at 1 µs about a third of the values still differ by more than 1e-4. The 1 µs run is the less accurate of the two. The accuracy output below gives each pair."
     echo
   fi
   for b in "${benches[@]}"; do

@@ -171,6 +171,34 @@ fn a_killed_run_resumes_without_losing_or_repeating_a_trial() {
     std::fs::remove_dir_all(out).ok();
 }
 
+/// Wait (up to a minute) until the run under `runs` has a journal that
+/// `ready` accepts, `after` longer, then send the child SIGINT and collect it.
+fn interrupt_when(
+    child: std::process::Child,
+    runs: &std::path::Path,
+    after: Duration,
+    ready: impl Fn(&Journal) -> bool,
+) -> std::process::Output {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        assert!(Instant::now() < deadline, "the run never got that far");
+        if let Ok(mut entries) = std::fs::read_dir(runs)
+            && let Some(Ok(entry)) = entries.next()
+            && ready(&journal(&entry.path()))
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(after);
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    child.wait_with_output().unwrap()
+}
+
 #[test]
 fn ctrl_c_mid_trial_stops_the_robot_first() {
     let out = scratch("sigint");
@@ -197,28 +225,11 @@ fn ctrl_c_mid_trial_stops_the_robot_first() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait until the robot is running its trial (the tail is parked in
-    // 0.8 s, then the legs run for 3 s), then interrupt.
-    let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        assert!(Instant::now() < deadline, "the trial never started");
-        if let Ok(mut entries) = std::fs::read_dir(&runs)
-            && let Some(Ok(entry)) = entries.next()
-            && journal(&entry.path())
-                .events()
-                .any(|e| matches!(e, Event::Device(_)))
-        {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    std::thread::sleep(Duration::from_millis(1500));
-    let sent = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
-    let output = child.wait_with_output().unwrap();
+    // Once the robot is running its trial (the tail is parked in 0.8 s,
+    // then the legs run for 3 s), interrupt.
+    let output = interrupt_when(child, &runs, Duration::from_millis(1500), |j| {
+        j.events().any(|e| matches!(e, Event::Device(_)))
+    });
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(
@@ -281,24 +292,8 @@ fn ctrl_c_stops_trials_running_in_parallel() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait for the first trials to be journaled, then interrupt.
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        assert!(Instant::now() < deadline, "no trial was ever journaled");
-        if let Ok(mut entries) = std::fs::read_dir(&runs)
-            && let Some(Ok(entry)) = entries.next()
-            && journal(&entry.path()).trials().len() >= 3
-        {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let sent = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
-    let output = child.wait_with_output().unwrap();
+    // Once the first trials are journaled, interrupt.
+    let output = interrupt_when(child, &runs, Duration::ZERO, |j| j.trials().len() >= 3);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("interrupted during many"), "{stderr}");

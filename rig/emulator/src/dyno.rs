@@ -4,6 +4,7 @@
 //! with realistic noise and resolution, with alarm limits. It answers the
 //! Magtrol command subset line for line, like the real controller.
 
+use crate::shared::ticks_due;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -12,7 +13,6 @@ use rig_wire::magtrol::{Direction, DynoCommand, LineSplitter, Reading, TorqueUni
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
-use tokio::time::MissedTickBehavior;
 
 const RPM: f64 = std::f64::consts::PI / 30.0;
 
@@ -264,8 +264,11 @@ impl DynoTwin {
     }
 }
 
-/// Serve `twin` on `stream`, a millisecond per tick of tokio time, until the
-/// host closes it.
+/// Serve `twin` on `stream` until the host closes it. The controller's
+/// loop runs a millisecond a tick of tokio time, but the twin says nothing
+/// unasked: the loop waits for the host's bytes and runs the ticks owed up
+/// to that moment (this millisecond's included) before it answers, so
+/// nothing wakes it every millisecond in between.
 pub async fn serve_dyno<S>(
     stream: S,
     twin: Arc<Mutex<DynoTwin>>,
@@ -276,38 +279,20 @@ where
 {
     let (mut reader, mut writer) = tokio::io::split(stream);
     let mut lines = LineSplitter::default();
-    let mut ticker = tokio::time::interval(Duration::from_millis(1));
-    ticker.set_missed_tick_behavior(MissedTickBehavior::Burst);
     let mut buf = [0u8; 512];
     let mut alarm_done = false;
+    let epoch = tokio::time::Instant::now();
+    let mut ticks = 0u64;
     loop {
-        // Biased, not random: in virtual time the same run must be the
-        // same bytes in the same order, every time.
-        tokio::select! {
-            biased;
-            read = reader.read(&mut buf) => {
-                let n = read?;
-                if n == 0 {
-                    return Ok(());
-                }
-                let answers: Vec<String> = {
-                    let mut t = twin.lock().expect("twin lock");
-                    let silent = faults.silent_after.is_some_and(|after| t.clock_ms() >= after.as_millis() as u64);
-                    lines
-                        .feed(&buf[..n])
-                        .into_iter()
-                        .flatten()
-                        .filter_map(|line| t.handle_line(&line))
-                        .filter(|_| !silent)
-                        .collect()
-                };
-                for answer in answers {
-                    writer.write_all(answer.as_bytes()).await?;
-                }
-                writer.flush().await?;
-            }
-            _ = ticker.tick() => {
-                let mut t = twin.lock().expect("twin lock");
+        let n = reader.read(&mut buf).await?;
+        if n == 0 {
+            return Ok(());
+        }
+        let answers: Vec<String> = {
+            let mut t = twin.lock().expect("twin lock");
+            let due = ticks_due(epoch, tokio::time::Instant::now());
+            while ticks < due {
+                ticks += 1;
                 t.tick();
                 if let Some(after) = faults.alarm_after
                     && !alarm_done
@@ -317,7 +302,21 @@ where
                     t.raise_alarm();
                 }
             }
+            let silent = faults
+                .silent_after
+                .is_some_and(|after| t.clock_ms() >= after.as_millis() as u64);
+            lines
+                .feed(&buf[..n])
+                .into_iter()
+                .flatten()
+                .filter_map(|line| t.handle_line(&line))
+                .filter(|_| !silent)
+                .collect()
+        };
+        for answer in answers {
+            writer.write_all(answer.as_bytes()).await?;
         }
+        writer.flush().await?;
     }
 }
 

@@ -2,29 +2,19 @@
 //! an in-process pipe in paused tokio time: a whole trial, the same under
 //! lost frames and corrupted bytes, and a robot that says nothing.
 
+mod common;
+use common::twin_config;
+
 use rig_devices::{ImageprocRobot, Robot, RobotLink};
-use rig_emulator::{FaultConfig, RobotTwin, ServeOptions, SharedTwin, TwinConfig, serve_robot};
+use rig_emulator::{FaultConfig, RobotTwin, ServeOptions, SharedTwin, serve_robot};
 use rig_wire::Layout;
 use rig_wire::commands::{
     MoveKind, MoveSegment, PidGains, SetPidGains, SetSteeringGains, TailSegment,
 };
-use std::path::Path;
 use std::time::Duration;
 use tokio::io::DuplexStream;
 
 type Shared = SharedTwin;
-
-fn twin_config(seed: u64) -> TwinConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
-    let robot = rig_campaign::load_robot(&path, None).unwrap();
-    let mut c = TwinConfig::new(
-        robot.params,
-        robot.twin,
-        Layout::builtin("taylroach-v1").unwrap(),
-    );
-    c.seed = seed;
-    c
-}
 
 fn connect(faults: FaultConfig, seed: u64) -> (ImageprocRobot<DuplexStream>, Shared) {
     let (host, robot_side) = tokio::io::duplex(1 << 16);

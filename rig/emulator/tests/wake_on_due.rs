@@ -7,13 +7,13 @@
 //! millisecond it crossed the pipe, must be the same, and so must the
 //! samples read back and the twin's physics at the end.
 
+mod common;
+use common::twin_config;
+
 use rig_devices::{ImageprocRobot, Robot, RobotLink};
-use rig_emulator::{
-    Environment, FaultConfig, RobotTwin, ServeOptions, SharedTwin, TwinConfig, serve_robot,
-};
+use rig_emulator::{Environment, FaultConfig, RobotTwin, ServeOptions, SharedTwin, serve_robot};
 use rig_wire::Layout;
 use rig_wire::commands::{PidGains, TailSegment};
-use std::path::Path;
 use std::pin::Pin;
 use std::sync::{Arc, Mutex};
 use std::task::{Context, Poll};
@@ -74,18 +74,6 @@ impl AsyncWrite for Tap {
     fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
         Pin::new(&mut self.inner).poll_shutdown(cx)
     }
-}
-
-fn twin_config(seed: u64) -> TwinConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robots/taylroach.toml");
-    let robot = rig_campaign::load_robot(&path, None).unwrap();
-    let mut c = TwinConfig::new(
-        robot.params,
-        robot.twin,
-        Layout::builtin("taylroach-v1").unwrap(),
-    );
-    c.seed = seed;
-    c
 }
 
 /// What one run gave: the link's bytes with their times, the samples, the

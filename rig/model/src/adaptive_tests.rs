@@ -3,39 +3,12 @@
 
 use super::*;
 use crate::dynamics::Tether;
-use crate::motor::MotorCurve;
+use crate::dynamics::tests::robot;
 use crate::ode::Tolerance;
-use crate::params::{GRAVITY, RobotParams, TailParams};
+use crate::params::GRAVITY;
 use std::f64::consts::PI;
 
 const DEG: f64 = PI / 180.0;
-
-/// TAYLRoACH's size, written out (as in the dynamics tests).
-fn robot() -> RobotParams {
-    let rpm = 2.0 * PI / 60.0;
-    RobotParams {
-        body_mass: 0.04254,
-        body_yaw_inertia: 4.5e-5,
-        body_half_length: 0.05,
-        body_half_width: 0.0185,
-        tail: TailParams {
-            length: 0.102,
-            end_mass: 0.004,
-            spar_mass: 0.00046,
-            stop_min: -132.5 * DEG,
-            stop_max: 132.5 * DEG,
-            stop_restitution: 0.3,
-        },
-        gear_ratio: 60.0,
-        drivetrain_efficiency: 0.25,
-        back_drivable: true,
-        motor: MotorCurve {
-            plateau_torque: 0.70e-3,
-            knee_speed: 3800.0 * rpm,
-            no_load_speed: 21000.0 * rpm,
-        },
-    }
-}
 
 const FULL: Inputs = Inputs {
     tail_effort: 1.0,

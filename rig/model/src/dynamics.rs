@@ -820,4 +820,4 @@ impl Simulator {
 
 #[cfg(test)]
 #[path = "dynamics_tests.rs"]
-mod tests;
+pub(crate) mod tests;

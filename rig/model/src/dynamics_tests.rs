@@ -12,7 +12,7 @@ const DEG: f64 = PI / 180.0;
 
 /// A robot of TAYLRoACH's size (the fixture's values, written out so these
 /// tests do not depend on a file).
-fn robot() -> RobotParams {
+pub(crate) fn robot() -> RobotParams {
     let rpm = 2.0 * PI / 60.0;
     RobotParams {
         body_mass: 0.04254,
