@@ -8,8 +8,6 @@ use crate::ode::Tolerance;
 use crate::params::GRAVITY;
 use std::f64::consts::PI;
 
-const DEG: f64 = PI / 180.0;
-
 const FULL: Inputs = Inputs {
     tail_effort: 1.0,
     body_moment: 0.0,
@@ -306,7 +304,13 @@ fn a_run_with_every_switch_is_where_the_fixed_step_converges() {
     let p = robot();
     let ground = Ground::coulomb(0.3);
     let start = State::at_rest(&p, 0.0, 0.0);
-    let effort = |ms: u32| if (ms / 150) % 2 == 0 { 1.0 } else { -0.7 };
+    let effort = |ms: u32| {
+        if (ms / 150).is_multiple_of(2) {
+            1.0
+        } else {
+            -0.7
+        }
+    };
     let run_fixed = |h: f64| {
         let mut fixed = Simulator::new(p, start, h);
         let per_ms = (1e-3 / h).round() as u32;
