@@ -10,77 +10,46 @@
 mod common;
 use common::twin_config;
 
+use rig_devices::capture::{CaptureHeader, CaptureWriter, Direction, Tap, read_capture};
 use rig_devices::{ImageprocRobot, Robot, RobotLink};
 use rig_emulator::{Environment, FaultConfig, RobotTwin, ServeOptions, SharedTwin, serve_robot};
 use rig_wire::Layout;
 use rig_wire::commands::{PidGains, TailSegment};
-use std::pin::Pin;
-use std::sync::{Arc, Mutex};
-use std::task::{Context, Poll};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
-use tokio::io::{AsyncRead, AsyncWrite, DuplexStream, ReadBuf};
-use tokio::time::Instant;
 
-/// Every byte that crossed the host's end of the pipe: (virtual µs since
-/// the start, from the host?, byte).
-type Log = Arc<Mutex<Vec<(u128, bool, u8)>>>;
+/// Every byte that crossed the host's end of the pipe, read back from the
+/// run's capture (`rig_devices::capture`, tokio time): (µs since the
+/// start, from the host?, byte).
+type Log = Vec<(i64, bool, u8)>;
 
-/// The host's end of the pipe, logging what crosses it.
-struct Tap {
-    inner: DuplexStream,
-    log: Log,
-    start: Instant,
+/// A fresh capture file for one run.
+fn capture_path() -> PathBuf {
+    static RUNS: AtomicU64 = AtomicU64::new(0);
+    let n = RUNS.fetch_add(1, Ordering::Relaxed);
+    std::env::temp_dir().join(format!("rig-wake-on-due-{}-{n}.jsonl", std::process::id()))
 }
 
-impl Tap {
-    fn note(&self, from_host: bool, bytes: &[u8]) {
-        let ms = self.start.elapsed().as_micros();
-        let mut log = self.log.lock().unwrap();
-        log.extend(bytes.iter().map(|b| (ms, from_host, *b)));
-    }
-}
-
-impl AsyncRead for Tap {
-    fn poll_read(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &mut ReadBuf<'_>,
-    ) -> Poll<std::io::Result<()>> {
-        let before = buf.filled().len();
-        let poll = Pin::new(&mut self.inner).poll_read(cx, buf);
-        if poll.is_ready() {
-            let new = buf.filled()[before..].to_vec();
-            self.note(false, &new);
-        }
-        poll
-    }
-}
-
-impl AsyncWrite for Tap {
-    fn poll_write(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &[u8],
-    ) -> Poll<std::io::Result<usize>> {
-        let poll = Pin::new(&mut self.inner).poll_write(cx, buf);
-        if let Poll::Ready(Ok(n)) = poll {
-            self.note(true, &buf[..n]);
-        }
-        poll
-    }
-    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
-        Pin::new(&mut self.inner).poll_flush(cx)
-    }
-    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
-        Pin::new(&mut self.inner).poll_shutdown(cx)
-    }
+fn read_log(path: &Path) -> Log {
+    let capture = read_capture(path).expect("the run's capture reads back");
+    let _ = std::fs::remove_file(path);
+    capture
+        .records
+        .iter()
+        .flat_map(|r| {
+            let us = (r.t * 1e6).round() as i64;
+            let from_host = r.direction == Direction::HostToDevice;
+            r.bytes.iter().map(move |b| (us, from_host, *b))
+        })
+        .collect()
 }
 
 /// What one run gave: the link's bytes with their times, the samples, the
 /// twin's body at the end.
 #[derive(Debug, PartialEq)]
 struct Run {
-    log: Vec<(u128, bool, u8)>,
+    log: Log,
     samples: Vec<rig_wire::Sample>,
     end: rig_model::State,
     clock_ms: u64,
@@ -90,12 +59,9 @@ struct Run {
 /// serve loop sleeps), erase, a tail flick recorded, read back, put down.
 async fn run(options: ServeOptions, seed: u64, ran_before_ms: u32) -> Run {
     let (host, robot_side) = tokio::io::duplex(1 << 16);
-    let log: Log = Arc::default();
-    let tap = Tap {
-        inner: host,
-        log: log.clone(),
-        start: Instant::now(),
-    };
+    let path = capture_path();
+    let header = CaptureHeader::robot("pipe", 57600, 1, 0x2052, String::new());
+    let tap = Tap::host(host, CaptureWriter::create(&path, &header).unwrap());
     let mut fresh = RobotTwin::new(twin_config(seed));
     for _ in 0..ran_before_ms {
         fresh.tick();
@@ -138,7 +104,8 @@ async fn run(options: ServeOptions, seed: u64, ran_before_ms: u32) -> Run {
     let end = *t.physics();
     let clock_ms = t.clock_ms();
     drop(t);
-    let log = log.lock().unwrap().clone();
+    drop(robot);
+    let log = read_log(&path);
     Run {
         log,
         samples,
