@@ -172,6 +172,8 @@ struct Modes {
     body: BodyContact,
     tail: TailContact,
     motor: MotorPiece,
+    /// The motor's curve at the call's effort.
+    curve: MotorAtEffort,
     /// `Some(sign)` while a tether's feet slide.
     tether_slip: Option<f64>,
 }
@@ -205,18 +207,38 @@ fn from_array(y: &[f64; N]) -> Smooth {
     }
 }
 
-/// What the integrator needs of the motor: `(line, plateau)` at the shaft,
-/// the falling line's value (unclamped) and the plateau, at a relative tail
-/// rate.
-fn motor_line(sim: &Simulator, tail_rate_relative: f64, effort: f64) -> (f64, f64) {
-    let curve = sim.params.motor;
-    let drive = effort.signum();
-    let speed = drive * sim.params.gear_ratio * tail_rate_relative;
-    let slope = curve.plateau_torque / (curve.no_load_speed - curve.knee_speed);
-    (
-        slope * (effort.abs() * curve.no_load_speed - speed),
-        curve.plateau_torque,
-    )
+/// What the integrator needs of the motor at one effort, worked out once
+/// a call rather than at every evaluation: the falling line of its curve
+/// at the shaft (unclamped) as a function of the relative tail rate, the
+/// plateau, and the gain from shaft to tail.
+#[derive(Debug, Clone, Copy)]
+struct MotorAtEffort {
+    slope: f64,
+    /// `|effort| · ω₀`: where the line reaches zero, in motor speed.
+    reach: f64,
+    /// Motor speed per unit of relative tail rate, in the drive's sense.
+    speed_per_rate: f64,
+    plateau: f64,
+    /// Tail torque per shaft torque, in the drive's sense.
+    drive: f64,
+}
+
+impl MotorAtEffort {
+    fn of(sim: &Simulator, effort: f64) -> Self {
+        let curve = sim.params.motor;
+        MotorAtEffort {
+            slope: curve.plateau_torque / (curve.no_load_speed - curve.knee_speed),
+            reach: effort.abs() * curve.no_load_speed,
+            speed_per_rate: effort.signum() * sim.params.gear_ratio,
+            plateau: curve.plateau_torque,
+            drive: effort.signum() * sim.params.torque_gain(),
+        }
+    }
+
+    /// The falling line's shaft torque at relative tail rate `rate`.
+    fn line(&self, rate: f64) -> f64 {
+        self.slope * (self.reach - self.speed_per_rate * rate)
+    }
 }
 
 impl Simulator {
@@ -416,12 +438,12 @@ impl Simulator {
         }
     }
 
-    fn torque_on_piece(&self, x: &Smooth, piece: MotorPiece, effort: f64) -> f64 {
-        let drive = effort.signum() * self.params.torque_gain();
-        match piece {
+    fn torque_on_piece(x: &Smooth, modes: &Modes) -> f64 {
+        let curve = &modes.curve;
+        match modes.motor {
             MotorPiece::Off | MotorPiece::Zero => 0.0,
-            MotorPiece::Plateau => drive * self.params.motor.plateau_torque,
-            MotorPiece::Line => drive * motor_line(self, x.phi_dot - x.theta_dot, effort).0,
+            MotorPiece::Plateau => curve.drive * curve.plateau,
+            MotorPiece::Line => curve.drive * curve.line(x.phi_dot - x.theta_dot),
         }
     }
 
@@ -436,7 +458,7 @@ impl Simulator {
         ground: &Ground,
     ) -> Smooth {
         let inputs = self.inputs_at(x, modes, inputs);
-        let torque = self.torque_on_piece(x, modes.motor, inputs.tail_effort);
+        let torque = Self::torque_on_piece(x, modes);
         let m = self.mass_matrix_of(sin, cos);
         self.derivative_with(torque, x, &m, (modes.body, modes.tail), &inputs, ground)
     }
@@ -459,7 +481,7 @@ impl Simulator {
         ground: &Ground,
     ) -> (f64, f64) {
         let inputs = self.inputs_at(x, modes, inputs);
-        let torque = self.torque_on_piece(x, modes.motor, inputs.tail_effort);
+        let torque = Self::torque_on_piece(x, modes);
         let m = self.mass_matrix_of(sin, cos);
         let (f1, f2) = Self::forces_with(torque, x, &m, &inputs);
         let needed = match modes.tail {
@@ -487,7 +509,10 @@ impl Simulator {
         let x = from_array(y);
         let mut g = [1.0; EVENTS];
         if modes.motor != MotorPiece::Off {
-            let (line, plateau) = motor_line(self, x.phi_dot - x.theta_dot, inputs.tail_effort);
+            let (line, plateau) = (
+                modes.curve.line(x.phi_dot - x.theta_dot),
+                modes.curve.plateau,
+            );
             match modes.motor {
                 MotorPiece::Plateau => g[0] = line - plateau,
                 MotorPiece::Line => {
@@ -553,7 +578,11 @@ impl Simulator {
         if effort == 0.0 {
             return MotorPiece::Off;
         }
-        let (line, plateau) = motor_line(self, self.state.phi_dot - self.state.theta_dot, effort);
+        let curve = MotorAtEffort::of(self, effort);
+        let (line, plateau) = (
+            curve.line(self.state.phi_dot - self.state.theta_dot),
+            curve.plateau,
+        );
         if line >= plateau {
             MotorPiece::Plateau
         } else if line <= 0.0 {
@@ -568,6 +597,7 @@ impl Simulator {
             body: self.state.body,
             tail: self.state.tail,
             motor: self.motor_piece(inputs.tail_effort),
+            curve: MotorAtEffort::of(self, inputs.tail_effort.clamp(-1.0, 1.0)),
             tether_slip: self.adaptive.tether_slip,
         }
     }

@@ -133,9 +133,13 @@ pub struct Dopri5<const N: usize> {
     h: f64,
     h_max: f64,
     tolerance: Tolerance,
-    /// The derivative at (t, y), valid unless a restart is due.
-    k1: [f64; N],
+    /// The stages of the step last tried: `k[0]` is the derivative at
+    /// (t, y), valid unless a restart is due; `k[6]` the derivative at the
+    /// step's end (FSAL). Kept in place so a step copies nothing.
+    k: [[f64; N]; 7],
     k1_valid: bool,
+    /// The end state of the step last tried.
+    y1: [f64; N],
     /// Error of the last accepted step, for the PI controller.
     error_before: f64,
     /// Whether the integrator stands where an event was just located: a
@@ -144,11 +148,54 @@ pub struct Dopri5<const N: usize> {
     counts: Counts,
 }
 
-/// One step's stages and result, before it is accepted.
-struct Trial<const N: usize> {
-    y1: [f64; N],
-    k: [[f64; N]; 7],
-    error: f64,
+/// The dense output of one accepted step from `(t0, y0)` with step `h`,
+/// its coefficients worked out once (Hairer's `rcont`) so each point an
+/// event's root finding asks for costs a few products a component.
+struct DenseOutput<const N: usize> {
+    y0: [f64; N],
+    r2: [f64; N],
+    r3: [f64; N],
+    r4: [f64; N],
+    r5: [f64; N],
+}
+
+impl<const N: usize> DenseOutput<N> {
+    fn of(y0: &[f64; N], y1: &[f64; N], k: &[[f64; N]; 7], h: f64) -> Self {
+        let mut d = DenseOutput {
+            y0: *y0,
+            r2: [0.0; N],
+            r3: [0.0; N],
+            r4: [0.0; N],
+            r5: [0.0; N],
+        };
+        for i in 0..N {
+            let r2 = y1[i] - y0[i];
+            let r3 = h * k[0][i] - r2;
+            d.r2[i] = r2;
+            d.r3[i] = r3;
+            d.r4[i] = r2 - h * k[6][i] - r3;
+            d.r5[i] = h
+                * (D1 * k[0][i]
+                    + D3 * k[2][i]
+                    + D4 * k[3][i]
+                    + D5 * k[4][i]
+                    + D6 * k[5][i]
+                    + D7 * k[6][i]);
+        }
+        d
+    }
+
+    /// The state at `t0 + theta·h`, `0 ≤ theta ≤ 1`.
+    fn at(&self, theta: f64) -> [f64; N] {
+        let mut out = [0.0; N];
+        let one = 1.0 - theta;
+        for (i, v) in out.iter_mut().enumerate() {
+            *v = self.y0[i]
+                + theta
+                    * (self.r2[i] + one * (self.r3[i] + theta * (self.r4[i] + one * self.r5[i])));
+        }
+        out
+    }
 }
 
 impl<const N: usize> Dopri5<N> {
@@ -163,8 +210,9 @@ impl<const N: usize> Dopri5<N> {
             h: h.min(h_max),
             h_max,
             tolerance,
-            k1: [0.0; N],
+            k: [[0.0; N]; 7],
             k1_valid: false,
+            y1: [0.0; N],
             error_before: 1e-4,
             at_event: false,
             counts: Counts::default(),
@@ -204,6 +252,13 @@ impl<const N: usize> Dopri5<N> {
     /// II.4, as dopri5.f's `hinit`): the step whose explicit Euler error,
     /// estimated from a second derivative taken a small step on, would be
     /// about the tolerance, at most the time left. Costs one evaluation.
+    ///
+    /// Hairer's code also caps this at 100 times its trial step `0.01
+    /// ‖y‖/‖y'‖`; that ratio means nothing for a system that starts at rest
+    /// (its velocities sit at the absolute tolerance, so ‖y'‖ is huge) and
+    /// made a flick's first steps a thousand times too short, ramping up
+    /// tenfold a step. Without the cap a first step that is too long is
+    /// rejected and shrunk like any other: the error test is the guard.
     fn initial_step<F>(&mut self, t_end: f64, f: &mut F) -> f64
     where
         F: FnMut(f64, &[f64; N], &mut [f64; N]),
@@ -212,7 +267,7 @@ impl<const N: usize> Dopri5<N> {
         let norm = |v: &dyn Fn(usize) -> f64| {
             ((0..N).map(|i| (v(i) / scale(i)).powi(2)).sum::<f64>() / N.max(1) as f64).sqrt()
         };
-        let (d0, d1) = (norm(&|i| self.y[i]), norm(&|i| self.k1[i]));
+        let (d0, d1) = (norm(&|i| self.y[i]), norm(&|i| self.k[0][i]));
         let h0 = if d0 < 1e-5 || d1 < 1e-5 {
             1e-6
         } else {
@@ -222,50 +277,46 @@ impl<const N: usize> Dopri5<N> {
         let h0 = h0.min(left).min(self.h_max);
         let mut y1 = [0.0; N];
         for (i, v) in y1.iter_mut().enumerate() {
-            *v = self.y[i] + h0 * self.k1[i];
+            *v = self.y[i] + h0 * self.k[0][i];
         }
         let mut f1 = [0.0; N];
         f(self.t + h0, &y1, &mut f1);
         self.counts.evaluations += 1;
-        let d2 = norm(&|i| f1[i] - self.k1[i]) / h0;
+        let d2 = norm(&|i| f1[i] - self.k[0][i]) / h0;
         let h1 = if d1.max(d2) <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
         } else {
             (0.01 / d1.max(d2)).powf(0.2)
         };
-        (100.0 * h0).min(h1).min(left).min(self.h_max)
+        h1.min(left).min(self.h_max)
     }
 
-    /// One try of a step of `h` from the present state.
-    fn try_step<F>(&mut self, h: f64, f: &mut F) -> Trial<N>
+    /// One try of a step of `h` from the present state: the stages into
+    /// `self.k`, the end state into `self.y1`; returns the error norm.
+    #[inline(always)]
+    fn try_step<F>(&mut self, h: f64, f: &mut F) -> f64
     where
         F: FnMut(f64, &[f64; N], &mut [f64; N]),
     {
-        let (t, y) = (self.t, self.y);
-        let mut k = [[0.0; N]; 7];
-        k[0] = self.k1;
+        let (t, y) = (self.t, &self.y);
+        let k = &mut self.k;
         let mut stage = [0.0; N];
-        let mut out = [0.0; N];
         for i in 0..N {
             stage[i] = y[i] + h * A21 * k[0][i];
         }
-        f(t + C2 * h, &stage, &mut out);
-        k[1] = out;
+        f(t + C2 * h, &stage, &mut k[1]);
         for i in 0..N {
             stage[i] = y[i] + h * (A31 * k[0][i] + A32 * k[1][i]);
         }
-        f(t + C3 * h, &stage, &mut out);
-        k[2] = out;
+        f(t + C3 * h, &stage, &mut k[2]);
         for i in 0..N {
             stage[i] = y[i] + h * (A41 * k[0][i] + A42 * k[1][i] + A43 * k[2][i]);
         }
-        f(t + C4 * h, &stage, &mut out);
-        k[3] = out;
+        f(t + C4 * h, &stage, &mut k[3]);
         for i in 0..N {
             stage[i] = y[i] + h * (A51 * k[0][i] + A52 * k[1][i] + A53 * k[2][i] + A54 * k[3][i]);
         }
-        f(t + C5 * h, &stage, &mut out);
-        k[4] = out;
+        f(t + C5 * h, &stage, &mut k[4]);
         for i in 0..N {
             stage[i] = y[i]
                 + h * (A61 * k[0][i]
@@ -274,9 +325,8 @@ impl<const N: usize> Dopri5<N> {
                     + A64 * k[3][i]
                     + A65 * k[4][i]);
         }
-        f(t + h, &stage, &mut out);
-        k[5] = out;
-        let mut y1 = [0.0; N];
+        f(t + h, &stage, &mut k[5]);
+        let y1 = &mut self.y1;
         for i in 0..N {
             y1[i] = y[i]
                 + h * (A71 * k[0][i]
@@ -285,8 +335,7 @@ impl<const N: usize> Dopri5<N> {
                     + A75 * k[4][i]
                     + A76 * k[5][i]);
         }
-        f(t + h, &y1, &mut out);
-        k[6] = out;
+        f(t + h, y1, &mut k[6]);
         self.counts.evaluations += 6;
         let mut sum = 0.0;
         for i in 0..N {
@@ -300,30 +349,7 @@ impl<const N: usize> Dopri5<N> {
             let scale = self.tolerance.atol + self.tolerance.rtol * y[i].abs().max(y1[i].abs());
             sum += (e / scale) * (e / scale);
         }
-        let error = (sum / N.max(1) as f64).sqrt();
-        Trial { y1, k, error }
-    }
-
-    /// The state at `t0 + theta·h` of an accepted step from `(t0, y0)`,
-    /// `0 ≤ theta ≤ 1`, from the step's stages (Hairer's dense output).
-    fn interpolate(y0: &[f64; N], trial: &Trial<N>, h: f64, theta: f64) -> [f64; N] {
-        let k = &trial.k;
-        let mut out = [0.0; N];
-        let one = 1.0 - theta;
-        for i in 0..N {
-            let r2 = trial.y1[i] - y0[i];
-            let r3 = h * k[0][i] - r2;
-            let r4 = r2 - h * k[6][i] - r3;
-            let r5 = h
-                * (D1 * k[0][i]
-                    + D3 * k[2][i]
-                    + D4 * k[3][i]
-                    + D5 * k[4][i]
-                    + D6 * k[5][i]
-                    + D7 * k[6][i]);
-            out[i] = y0[i] + theta * (r2 + one * (r3 + theta * (r4 + one * r5)));
-        }
-        out
+        (sum / N.max(1) as f64).sqrt()
     }
 
     /// Integrate to `t_end`, or to the first sign change of one of the `M`
@@ -360,8 +386,7 @@ impl<const N: usize> Dopri5<N> {
         let mut not_finite = 0;
         while self.t < t_end {
             if !self.k1_valid {
-                let y = self.y;
-                f(self.t, &y, &mut self.k1);
+                f(self.t, &self.y, &mut self.k[0]);
                 self.counts.evaluations += 1;
                 self.k1_valid = true;
             }
@@ -378,12 +403,12 @@ impl<const N: usize> Dopri5<N> {
             if h <= 4.0 * f64::EPSILON * self.t.abs().max(1e-300) {
                 return Err(OdeError::StepTooSmall { t: self.t });
             }
-            let trial = self.try_step(h, f);
-            if !trial.error.is_finite() {
+            let error = self.try_step(h, f);
+            if !error.is_finite() {
                 // A step into a region where the right-hand side blows up:
                 // shrink hard and try again, a bounded number of times.
                 not_finite += 1;
-                if not_finite > 40 || !self.k1.iter().all(|v| v.is_finite()) {
+                if not_finite > 40 || !self.k[0].iter().all(|v| v.is_finite()) {
                     return Err(OdeError::NotFinite { t: self.t });
                 }
                 self.h = h * MOST_SHRINK;
@@ -394,33 +419,41 @@ impl<const N: usize> Dopri5<N> {
             // The controller needs a few digits of these powers, not
             // sixteen: single precision halves the cost of a step's
             // bookkeeping, and is as deterministic.
-            let grow = f64::from((trial.error as f32).powf(EXPONENT as f32));
-            if trial.error > 1.0 {
+            let grow = f64::from((error as f32).powf(EXPONENT as f32));
+            if error > 1.0 {
                 self.counts.rejected += 1;
                 self.h = h / (grow / SAFETY).min(1.0 / MOST_SHRINK);
                 continue;
             }
             // Accepted: first, did an event happen inside it?
             let t0 = self.t;
-            let y0 = self.y;
             let t1 = t0 + h;
-            let g_end = g(t1, &trial.y1);
+            let g_end = g(t1, &self.y1);
             // A crossing this soon after an event is that event's own
             // residue: the located time is exact to far less than this.
             let residue = 64.0 * f64::EPSILON * (1.0 + t0.abs()) + 1e-13 * h;
             let at_event = self.at_event;
-            let crossing = (0..M)
-                .filter(|&i| falls_through_zero(g_start[i], g_end[i]))
-                .map(|i| {
-                    let root = illinois(
-                        |theta| g(t0 + theta * h, &Self::interpolate(&y0, &trial, h, theta))[i],
-                        g_start[i],
-                        g_end[i],
-                    );
-                    (i, root)
-                })
-                .filter(|&(_, theta)| !(at_event && theta * h <= residue))
-                .min_by(|a, b| a.1.total_cmp(&b.1));
+            // The earliest crossing (the lowest index of equals); the dense
+            // output is worked out only for a step that has one.
+            let mut crossing: Option<(usize, f64)> = None;
+            let mut dense: Option<DenseOutput<N>> = None;
+            for i in 0..M {
+                if !falls_through_zero(g_start[i], g_end[i]) {
+                    continue;
+                }
+                let d = dense.get_or_insert_with(|| DenseOutput::of(&self.y, &self.y1, &self.k, h));
+                let theta = illinois(
+                    |theta| g(t0 + theta * h, &d.at(theta))[i],
+                    g_start[i],
+                    g_end[i],
+                );
+                if at_event && theta * h <= residue {
+                    continue;
+                }
+                if crossing.is_none_or(|(_, first)| theta < first) {
+                    crossing = Some((i, theta));
+                }
+            }
             self.at_event = false;
             if let Some((index, theta)) = crossing {
                 // The state at the event from the step's interpolant: the
@@ -428,10 +461,9 @@ impl<const N: usize> Dopri5<N> {
                 // the interpolant is smooth across the event's time and as
                 // accurate there as inside the step.
                 let h_event = theta * h;
-                let at = if theta >= 1.0 {
-                    trial.y1
-                } else {
-                    Self::interpolate(&y0, &trial, h, theta)
+                let at = match dense {
+                    Some(d) if theta < 1.0 => d.at(theta),
+                    _ => self.y1,
                 };
                 self.t = if theta >= 1.0 { t1 } else { t0 + h_event };
                 self.y = at;
@@ -442,14 +474,14 @@ impl<const N: usize> Dopri5<N> {
             }
             self.counts.accepted += 1;
             self.t = if last { t_end } else { t1 };
-            self.y = trial.y1;
-            self.k1 = trial.k[6];
+            self.y = self.y1;
+            self.k[0] = self.k[6];
             self.k1_valid = true;
             on_step(self.t, &self.y);
             g_start = g_end;
             let factor = (grow / f64::from((self.error_before as f32).powf(BETA as f32)) / SAFETY)
                 .clamp(1.0 / MOST_GROWTH, 1.0 / MOST_SHRINK);
-            self.error_before = trial.error.max(1e-4);
+            self.error_before = error.max(1e-4);
             if !last {
                 self.h = (h / factor).min(self.h_max);
             }
@@ -581,10 +613,10 @@ mod tests {
         let error_at = |h: f64, theta: f64| {
             let mut s = Dopri5::new(0.0, [1.0], h, h, tol);
             let mut f = |_: f64, y: &[f64; 1], d: &mut [f64; 1]| d[0] = -y[0];
-            f(0.0, &[1.0], &mut s.k1);
+            f(0.0, &[1.0], &mut s.k[0]);
             s.k1_valid = true;
-            let trial = s.try_step(h, &mut f);
-            let y = Dopri5::<1>::interpolate(&[1.0], &trial, h, theta)[0];
+            s.try_step(h, &mut f);
+            let y = DenseOutput::of(&[1.0], &s.y1, &s.k, h).at(theta)[0];
             (y - (-h * theta).exp()).abs()
         };
         for theta in [0.25, 0.5, 0.75] {
@@ -685,6 +717,33 @@ mod tests {
             Stop::Event { index: 1, t } => assert!((t - 0.8).abs() < 1e-12, "{t}"),
             other => panic!("{other:?}"),
         }
+    }
+
+    /// A start from rest (a ball let go, its velocity exactly zero, the
+    /// absolute tolerance tiny) does not creep up from a microscopic first
+    /// step: the first accepted step is within a few tenfold of the steps
+    /// that follow, and the fall takes a handful of steps, not dozens.
+    #[test]
+    fn a_start_from_rest_takes_a_first_step_of_the_problem_s_size() {
+        let tol = Tolerance {
+            rtol: 1e-6,
+            atol: 1e-12,
+        };
+        let mut s = Dopri5::new(0.0, [10.0, 0.0, 0.0], 0.0, 10.0, tol);
+        let mut times = Vec::new();
+        s.advance_observed(
+            1.4,
+            &mut |_, y: &[f64; 3], d: &mut [f64; 3]| {
+                d[0] = y[1];
+                d[1] = -9.81 + 0.1 * y[1] * y[1];
+                d[2] = y[0];
+            },
+            &mut |_, _: &[f64; 3]| -> [f64; 0] { [] },
+            &mut |t, _| times.push(t),
+        )
+        .unwrap();
+        assert!(times[0] > 1e-3, "first step {:e} s", times[0]);
+        assert!(times.len() < 30, "{} steps: {times:?}", times.len());
     }
 
     /// A right-hand side that is not finite is an error, not a hang.
