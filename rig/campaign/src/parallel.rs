@@ -14,10 +14,10 @@ use crate::protocols::Evaluator;
 use crate::record::Event;
 use crate::runner::{Context, Observer, RunError, store_error};
 use crate::station::{RetryPolicy, Station};
-use crate::store::RunStore;
+use crate::store::{RunStore, file_written};
 use crate::trials::Bench;
 use rig_wire::{Layout, Sample};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
@@ -125,21 +125,77 @@ impl TrialSink for Buffer {
     }
 }
 
-impl Buffer {
-    /// Hand every effect to `sink`, in order; the first that fails stops it.
-    fn apply(self, sink: &mut dyn TrialSink) -> Result<(), RunError> {
-        for effect in self.0 {
-            match effect {
-                Effect::Record(e) => sink.record(*e)?,
-                Effect::Data(file, bytes) => sink.write_data(&file, &bytes)?,
-                Effect::Step(p, i, n, what) => sink.step(&p, i, n, &what),
-                Effect::Telemetry(p, i, layout, samples) => {
-                    sink.telemetry(&p, i, &layout, &samples)
+impl RunSink<'_> {
+    /// Take several finished trials' effects as applying their buffers one
+    /// after another would, in one group commit: every data file whole
+    /// under its name, all made durable at once, then every
+    /// journal entry in the trials' order with one sync for the lot, and
+    /// only then the observer told. A journal entry never names a file
+    /// whose name is not yet durable; a crash at any point leaves a run the
+    /// resume goes on from, as after one trial at a time. Stops at the first
+    /// failure, with everything before it applied.
+    fn commit(&mut self, batch: Vec<Buffer>) -> Result<(), RunError> {
+        let dir = self.store.dir().to_path_buf();
+        // Where the first failure is (trial, effect), and what it was.
+        let mut failed: Option<((usize, usize), std::io::Error)> = None;
+        let mut folders = BTreeSet::new();
+        'files: for (b, buffer) in batch.iter().enumerate() {
+            for (e, effect) in buffer.0.iter().enumerate() {
+                if let Effect::Data(file, bytes) = effect {
+                    match self.store.place_data(file, bytes) {
+                        Ok(folder) => {
+                            folders.insert(folder);
+                        }
+                        Err(x) => {
+                            failed = Some(((b, e), x));
+                            break 'files;
+                        }
+                    }
                 }
-                Effect::TrialDone(p, i, v, unit) => sink.trial_done(&p, i, v, &unit),
             }
         }
-        Ok(())
+        if let Err(x) = self.store.make_durable(&folders) {
+            // No file of this batch is known durable: none is journaled.
+            failed = Some(((0, 0), x));
+        }
+        let end = failed.as_ref().map_or((usize::MAX, 0), |(at, _)| *at);
+        let mut heard = Vec::new();
+        'journal: for (b, buffer) in batch.into_iter().enumerate() {
+            for (e, effect) in buffer.0.into_iter().enumerate() {
+                if (b, e) >= end {
+                    break 'journal;
+                }
+                let journaled = match effect {
+                    Effect::Record(event) => self.store.record_unsynced(*event),
+                    Effect::Data(file, bytes) => {
+                        self.store.record_unsynced(file_written(&file, &bytes))
+                    }
+                    heard_only => {
+                        heard.push(heard_only);
+                        Ok(())
+                    }
+                };
+                if let Err(x) = journaled {
+                    failed = Some(((b, e), x));
+                    break 'journal;
+                }
+            }
+        }
+        let synced = self.store.sync_journal();
+        for effect in heard {
+            match effect {
+                Effect::Step(p, i, n, what) => self.observer.step(&p, i, n, &what),
+                Effect::Telemetry(p, i, layout, samples) => {
+                    self.observer.telemetry(&p, i, &layout, &samples)
+                }
+                Effect::TrialDone(p, i, v, unit) => self.observer.trial_done(&p, i, v, &unit),
+                Effect::Record(_) | Effect::Data(..) => {}
+            }
+        }
+        match failed {
+            Some((_, x)) => Err(store_error(&dir)(x)),
+            None => synced.map_err(store_error(&dir)),
+        }
     }
 }
 
@@ -147,6 +203,12 @@ impl Buffer {
 pub fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
+
+/// The most trials one group commit takes, and how long (wall time) the
+/// run waits for the next finished trial before it commits fewer. A crash
+/// loses at most these trials' work, which the resume does again.
+const GROUP: usize = 16;
+const GROUP_WAIT: Duration = Duration::from_millis(20);
 
 /// What one trial returned, with its effects and its virtual duration.
 type Finished<T> = (usize, Result<T, RunError>, Buffer, Duration);
@@ -202,21 +264,54 @@ where
             });
         }
         drop(tx);
-        // Take the trials in order as they finish; a later one waits.
+        // Take the trials in order as they finish (a later one waits), in
+        // group commits of up to GROUP trials, or what is ready when the
+        // next does not come within GROUP_WAIT: one folder sync and one
+        // journal sync for several trials instead of for each.
         let mut waiting = BTreeMap::new();
         let mut out = Vec::with_capacity(items.len());
-        for (k, result, buffer, took) in rx {
-            waiting.insert(k, (result, buffer, took));
-            while let Some((result, buffer, took)) = waiting.remove(&out.len()) {
-                virtual_time += took;
-                let taken = buffer.apply(&mut sink).and(result);
-                match taken {
-                    Ok(value) => out.push(value),
-                    Err(e) => {
-                        stop.store(true, Ordering::Relaxed);
-                        return Err(e);
-                    }
+        let ready = |waiting: &BTreeMap<usize, (Result<T, RunError>, Buffer, Duration)>, from| {
+            let mut n = 0;
+            while let Some((result, ..)) = waiting.get(&(from + n)) {
+                n += 1;
+                if result.is_err() {
+                    return (n, true);
                 }
+            }
+            (n, false)
+        };
+        while let Ok((k, result, buffer, took)) = rx.recv() {
+            waiting.insert(k, (result, buffer, took));
+            let deadline = std::time::Instant::now() + GROUP_WAIT;
+            loop {
+                let (n, failed) = ready(&waiting, out.len());
+                if n >= GROUP || failed || out.len() + n == items.len() {
+                    break;
+                }
+                let left = deadline.saturating_duration_since(std::time::Instant::now());
+                match rx.recv_timeout(left) {
+                    Ok((k, result, buffer, took)) => {
+                        waiting.insert(k, (result, buffer, took));
+                    }
+                    Err(_) => break,
+                }
+            }
+            let (n, _) = ready(&waiting, out.len());
+            let (mut batch, mut results) = (Vec::new(), Vec::new());
+            for k in out.len()..out.len() + n {
+                let Some((result, buffer, took)) = waiting.remove(&k) else {
+                    break;
+                };
+                virtual_time += took;
+                batch.push(buffer);
+                results.push(result);
+            }
+            let taken = sink
+                .commit(batch)
+                .and_then(|()| results.into_iter().try_for_each(|r| r.map(|v| out.push(v))));
+            if let Err(e) = taken {
+                stop.store(true, Ordering::Relaxed);
+                return Err(e);
             }
         }
         Ok(out)
@@ -254,4 +349,117 @@ where
         (result, start.elapsed())
     });
     (result, buffer, took)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{Journal, RunFailed};
+    use crate::runner::Quiet;
+    use std::time::SystemTime;
+
+    fn note(text: &str) -> Event {
+        Event::RunFailed(RunFailed { error: text.into() })
+    }
+
+    /// What a trial `i` of the test does: a journal entry, its file, a
+    /// progress step; `bad` names a file no run may write.
+    fn trial(i: usize, bad: bool) -> Buffer {
+        let mut b = Buffer::default();
+        b.record(note(&format!("trial {i} started"))).unwrap();
+        let file = if bad {
+            "../outside.csv".to_string()
+        } else {
+            format!("p/trial-{i}.csv")
+        };
+        b.write_data(&file, format!("t,{i}\n").as_bytes()).unwrap();
+        b.step("p", i, 4, "done");
+        b.record(note(&format!("trial {i} done"))).unwrap();
+        b
+    }
+
+    /// Counts what the observer heard.
+    #[derive(Default)]
+    struct Heard(Vec<usize>);
+    impl Observer for Heard {
+        fn protocol_started(&mut self, _: &str, _: &str, _: usize) {}
+        fn step(&mut self, _: &str, index: usize, _: usize, _: &str) {
+            self.0.push(index);
+        }
+        fn protocol_finished(&mut self, _: &str, _: bool) {}
+    }
+
+    fn journal_lines(store: &RunStore) -> Vec<String> {
+        Journal::read(store.dir())
+            .unwrap()
+            .entries
+            .iter()
+            .map(|e| match &e.event {
+                Event::RunFailed(f) => f.error.clone(),
+                Event::FileWritten(f) => format!("file {}", f.path),
+                other => format!("{other:?}"),
+            })
+            .collect()
+    }
+
+    /// A group commit of several trials journals exactly what taking them
+    /// one at a time does, files included; a trial whose file cannot be
+    /// written stops it there: what came before it is journaled and on
+    /// disk, nothing after it is, and the observer hears only of that.
+    #[test]
+    fn a_group_commit_is_one_trial_after_another_up_to_a_failure() {
+        let root = std::env::temp_dir().join(format!("rig-commit-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let mut one = RunStore::create(&root.join("one"), "t", SystemTime::now()).unwrap();
+        let mut quiet = Quiet;
+        for i in 0..3 {
+            let mut sink = RunSink {
+                store: &mut one,
+                observer: &mut quiet,
+            };
+            // As the serial path takes them: each effect straight in.
+            for effect in trial(i, false).0 {
+                match effect {
+                    Effect::Record(e) => sink.record(*e).unwrap(),
+                    Effect::Data(file, bytes) => sink.write_data(&file, &bytes).unwrap(),
+                    _ => {}
+                }
+            }
+        }
+        let mut group = RunStore::create(&root.join("group"), "t", SystemTime::now()).unwrap();
+        let mut sink = RunSink {
+            store: &mut group,
+            observer: &mut quiet,
+        };
+        sink.commit((0..3).map(|i| trial(i, false)).collect())
+            .unwrap();
+        assert_eq!(journal_lines(&one), journal_lines(&group));
+        assert_eq!(journal_lines(&group).len(), 9);
+        for i in 0..3 {
+            let file = group.dir().join(format!("p/trial-{i}.csv"));
+            assert_eq!(std::fs::read(&file).unwrap(), format!("t,{i}\n").as_bytes());
+        }
+
+        let mut failing = RunStore::create(&root.join("failing"), "t", SystemTime::now()).unwrap();
+        let mut heard = Heard::default();
+        let mut sink = RunSink {
+            store: &mut failing,
+            observer: &mut heard,
+        };
+        let batch = vec![trial(0, false), trial(1, true), trial(2, false)];
+        let e = sink.commit(batch).unwrap_err();
+        assert!(e.to_string().contains("outside.csv"), "{e}");
+        assert_eq!(
+            journal_lines(&failing),
+            [
+                "trial 0 started",
+                "file p/trial-0.csv",
+                "trial 0 done",
+                "trial 1 started"
+            ]
+        );
+        assert_eq!(heard.0, [0], "the observer hears only what was journaled");
+        assert!(!failing.dir().join("p/trial-2.csv").exists());
+        std::fs::remove_dir_all(root).ok();
+    }
 }

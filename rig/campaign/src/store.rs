@@ -3,13 +3,17 @@
 //! checksummed and chained events (`record`), each on disk before the run
 //! moves on, and the data files, each of which appears complete or not at
 //! all (written aside, then renamed, then the folder synced) with its hash
-//! journaled. One process writes a run at a time (`record::lock`).
+//! journaled. Trials run in parallel are taken in group commits
+//! (`parallel`): their files placed, made durable together, then their
+//! entries appended with one sync; an entry never names a file not yet on
+//! disk. One process writes a run at a time (`record::lock`).
 
 use crate::record::chain::encode;
 use crate::record::lock::{LockError, RunLock};
 use crate::record::{
     Event, FileWritten, JOURNAL, Journal, LockHolder, RecordError, TornLine, sha256_hex,
 };
+use std::collections::BTreeSet;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -131,12 +135,25 @@ fn write_atomic_via(
     bytes: &[u8],
     open_aside: impl FnOnce(&Path) -> std::io::Result<File>,
 ) -> std::io::Result<()> {
+    let parent = place_atomic_via(target, bytes, open_aside, true)?;
+    sync_dir(&parent)
+}
+
+/// [`write_atomic_via`] up to the rename: the file is whole on disk under
+/// its name (its bytes synced when `sync_bytes`), but the rename is durable
+/// only once the returned folder is synced.
+fn place_atomic_via(
+    target: &Path,
+    bytes: &[u8],
+    open_aside: impl FnOnce(&Path) -> std::io::Result<File>,
+    sync_bytes: bool,
+) -> std::io::Result<PathBuf> {
     let parent = target.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent)?;
     let aside = aside_of(target);
     let written = open_aside(&aside).and_then(|mut f| {
         f.write_all(bytes)?;
-        f.sync_all()
+        if sync_bytes { f.sync_all() } else { Ok(()) }
     });
     let renamed = written.and_then(|()| std::fs::rename(&aside, target));
     if let Err(e) = renamed {
@@ -144,7 +161,7 @@ fn write_atomic_via(
         let _ = std::fs::remove_file(&aside);
         return Err(e);
     }
-    sync_dir(parent)
+    Ok(parent.to_path_buf())
 }
 
 /// Write `bytes` to `target`: aside first, then renamed into place and the
@@ -211,6 +228,15 @@ fn crash_point() -> Option<(u64, bool)> {
         _ => (text.as_str(), false),
     };
     n.trim().parse().ok().map(|n| (n, torn))
+}
+
+/// The journal entry of a data file written to `relative` with `bytes`.
+pub(crate) fn file_written(relative: &str, bytes: &[u8]) -> Event {
+    Event::FileWritten(FileWritten {
+        path: relative.to_string(),
+        sha256: sha256_hex(bytes),
+        bytes: bytes.len() as u64,
+    })
 }
 
 impl RunStore {
@@ -323,6 +349,24 @@ impl RunStore {
     /// cannot glue onto half a line); if even that fails, the journal takes
     /// no more lines and the next open sets the torn one aside.
     pub fn record(&mut self, event: Event) -> std::io::Result<()> {
+        self.append(event, true)
+    }
+
+    /// Append one event to the journal without waiting for the disk: part
+    /// of a group commit, which [`Self::sync_journal`] ends. A process that
+    /// dies before that loses nothing (the line is in the file); a machine
+    /// that loses power may lose the lines since the last sync, and with
+    /// them only work the resume does again.
+    pub(crate) fn record_unsynced(&mut self, event: Event) -> std::io::Result<()> {
+        self.append(event, false)
+    }
+
+    /// Wait until every line appended so far is on disk.
+    pub(crate) fn sync_journal(&mut self) -> std::io::Result<()> {
+        self.journal.sync_data()
+    }
+
+    fn append(&mut self, event: Event, sync: bool) -> std::io::Result<()> {
         if self.poisoned {
             return Err(std::io::Error::other(
                 "the journal's last append failed and could not be undone; resume the run to go on",
@@ -342,10 +386,13 @@ impl RunStore {
             self.journal.sync_data()?;
             std::process::abort();
         }
-        let appended = self
-            .journal
-            .write_all(line.as_bytes())
-            .and_then(|()| self.journal.sync_data());
+        let appended = self.journal.write_all(line.as_bytes()).and_then(|()| {
+            if sync {
+                self.journal.sync_data()
+            } else {
+                Ok(())
+            }
+        });
         if let Err(e) = appended {
             let undone = self
                 .journal
@@ -371,12 +418,33 @@ impl RunStore {
     /// journal its hash.
     pub fn write_data(&mut self, relative: &str, bytes: &[u8]) -> std::io::Result<PathBuf> {
         let target = self.write_atomic(relative, bytes)?;
-        self.record(Event::FileWritten(FileWritten {
-            path: relative.to_string(),
-            sha256: sha256_hex(bytes),
-            bytes: bytes.len() as u64,
-        }))?;
+        self.record(file_written(relative, bytes))?;
         Ok(target)
+    }
+
+    /// The first half of [`Self::write_data`] in a group commit: the file
+    /// whole under its name; returns its folder, for [`Self::make_durable`].
+    /// Its journal entry ([`file_written`]) must wait for that.
+    pub(crate) fn place_data(&self, relative: &str, bytes: &[u8]) -> std::io::Result<PathBuf> {
+        let target = inside(&self.dir, relative)?;
+        // Where the whole filesystem can be synced at once, the bytes wait
+        // for that one sync; elsewhere each file is synced.
+        place_atomic_via(&target, bytes, create_aside, !cfg!(target_os = "linux"))
+    }
+
+    /// Make the files placed by [`Self::place_data`] in `folders` durable,
+    /// bytes and names: on Linux one `syncfs` of the run's filesystem (the
+    /// whole group at the cost of about one file's sync), elsewhere a sync
+    /// of each folder.
+    pub(crate) fn make_durable(&self, folders: &BTreeSet<PathBuf>) -> std::io::Result<()> {
+        #[cfg(target_os = "linux")]
+        {
+            let _ = folders;
+            let dir = File::open(&self.dir)?;
+            nix::unistd::syncfs(&dir).map_err(std::io::Error::from)
+        }
+        #[cfg(not(target_os = "linux"))]
+        folders.iter().try_for_each(|f| sync_dir(f))
     }
 
     /// Write `bytes` to `relative` inside the run, whole or not at all.
