@@ -29,8 +29,9 @@ use crate::dynamics::{BodyContact, Ground, Inputs, Simulator, Smooth, State, Tai
 use crate::ode::{Dopri5, Stop, Tolerance};
 
 /// Local error tolerance of the twin and the studies. At 1e-9 relative the
-/// trial results agree with a 1 µs fixed step to far better than 1e-4
-/// (`benches/accuracy`).
+/// paper campaign's trial results agree with a run at 1e-11 to 1e-10 or
+/// better in every value; fixed steps come closer to them as they shrink,
+/// but take each switch at a step's end (`benches/accuracy`).
 pub const DEFAULT_TOLERANCE: Tolerance = Tolerance {
     rtol: 1e-9,
     atol: 1e-12,
