@@ -1,8 +1,8 @@
 //! Benchmark (issue 18): how far the adaptive integration's trial results
 //! lie from fixed-step runs of the same campaign, and from itself at a
 //! tighter tolerance. `protocols/paper.toml` is run on the emulated station
-//! five ways (adaptive at rtol 1e-9, the default, and at 1e-11; fixed RK4
-//! steps of 1 µs and 2 µs), every trial result and extra of `results.csv`
+//! six ways (adaptive at rtol 1e-9, the default, and at 1e-11; fixed RK4
+//! steps of 2 µs, 1 µs and 0.5 µs), every trial result and extra of `results.csv`
 //! is compared between pairs, and the share within 1e-4 (relative, of the
 //! larger of the two) is printed per protocol with the median and largest
 //! difference.
@@ -15,7 +15,7 @@
 //! each other and against the adaptive runs show the fixed step's own
 //! error, the two tolerances the rounding flips alone.
 //!
-//! `cargo bench --bench accuracy` (about eight minutes: the 1 µs run is five
+//! `cargo bench --bench accuracy` (about 20 minutes: the 0.5 µs run is ten
 //! of them); a plain `cargo test --benches` runs only the two adaptive
 //! runs, as a smoke test.
 
@@ -124,6 +124,7 @@ fn main() {
     if full {
         runs.push(("fixed 1 µs", "fixed_step_us = 1"));
         runs.push(("fixed 2 µs", "fixed_step_us = 2"));
+        runs.push(("fixed 0.5 µs", "fixed_step_us = 0.5"));
     }
     let results: Vec<(&str, Results)> = runs
         .iter()
@@ -135,9 +136,12 @@ fn main() {
     );
     let mut pairs = vec![(0, 1)];
     if full {
-        pairs.extend([(2, 0), (2, 1), (3, 2), (3, 1)]);
+        pairs.extend([(2, 0), (2, 1), (3, 2), (3, 1), (4, 1), (4, 2)]);
     }
     let mut all = (0usize, 0.0f64);
+    // The fixed steps' share within 1e-4 of the tighter adaptive run, by
+    // step: whether the fixed step converges on the adaptive answer.
+    let mut towards_adaptive = Vec::new();
     for (i, j) in pairs {
         println!();
         println!("{} against {}", results[i].0, results[j].0);
@@ -160,11 +164,27 @@ fn main() {
         if (i, j) == (2, 0) {
             all = (total.0, share);
         }
+        if j == 1 && i >= 2 {
+            towards_adaptive.push((i, results[i].0, share));
+        }
     }
     if full {
+        println!();
+        println!("fixed steps against adaptive 1e-11, share of values within 1e-4, by step:");
+        // Runs 3, 2, 4: steps of 2, 1 and 0.5 µs.
+        towards_adaptive.sort_by_key(|&(i, ..)| [3, 2, 4].iter().position(|&r| r == i));
+        for (_, name, share) in &towards_adaptive {
+            println!("{name:<14} {:>6.1} %", share * 100.0);
+        }
+        let shares: Vec<String> = towards_adaptive
+            .iter()
+            .map(|(_, name, share)| format!("{share:.3}@{}", name.replace(' ', "_")))
+            .collect();
         println!(
-            "SUMMARY accuracy_share_within_1e-4_of_1us={:.3} values={}",
-            all.1, all.0
+            "SUMMARY accuracy_share_within_1e-4_of_1us={:.3} values={} fixed_vs_adaptive_1e-11={}",
+            all.1,
+            all.0,
+            shares.join(",")
         );
     } else {
         println!(

@@ -86,7 +86,7 @@ quiet=$(value compare_seed_pairs_quiet)
     echo
   fi
   if [ "$(verdict "$within" 1 min)" = missed ]; then
-    echo "Where the accuracy target is missed, and why it cannot be met as stated: a fixed step takes each switch (a stop, a kink, stick or slip) at the end of the step it falls in, an error of the order of the step, and the firmware's closed loops act on whole sensor counts, so that error flips a count now and then and a trial's course with it. The adaptive runs at rtol 1e-9 and 1e-11 agree to 1e-10 or better in every value; the fixed step moves towards them as it shrinks (2 µs to 1 µs: the closed-loop median gap from 9e-5 to 1e-5), but at 1 µs about a third of the values still differ by more than 1e-4. The 1 µs run is the less accurate of the two. The accuracy output below gives each pair."
+    echo "Where the accuracy target is missed, and why it cannot be met as stated: a fixed step takes each switch (a stop, a kink, stick or slip) at the end of the step it falls in, an error of the order of the step, and the firmware's closed loops act on whole sensor counts, so that error flips a count now and then and a trial's course with it. The fixed step's share of values within 1e-4 of the adaptive run at rtol 1e-11, by step (share@step): $(value fixed_vs_adaptive_1e-11 | tr '_' ' '). The adaptive runs at 1e-9 and 1e-11 are compared in the accuracy output below; the fixed run is the less accurate reference."
     echo
   fi
   for b in "${benches[@]}"; do
