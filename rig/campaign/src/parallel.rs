@@ -127,21 +127,24 @@ impl TrialSink for Buffer {
 
 impl RunSink<'_> {
     /// Take several finished trials' effects as applying their buffers one
-    /// after another would, in one group commit: every data file whole
-    /// under its name, all made durable at once, then every
-    /// journal entry in the trials' order with one sync for the lot, and
-    /// only then the observer told. A journal entry never names a file
-    /// whose name is not yet durable; a crash at any point leaves a run the
-    /// resume goes on from, as after one trial at a time. Stops at the first
-    /// failure, with everything before it applied.
+    /// after another would, with their data files made durable together:
+    /// every file first placed whole under its name, then all of them made
+    /// durable at once (one `syncfs` on Linux instead of two syncs a file),
+    /// then each journal entry in the trials' order, each on disk before
+    /// the next as always, and the observer told in between. A journal
+    /// entry never names a file not yet durable; files placed but not
+    /// journaled when a crash comes are written again by the resume. Stops
+    /// at the first failure, with everything before it applied.
     fn commit(&mut self, batch: Vec<Buffer>) -> Result<(), RunError> {
         let dir = self.store.dir().to_path_buf();
         // Where the first failure is (trial, effect), and what it was.
         let mut failed: Option<((usize, usize), std::io::Error)> = None;
+        let mut first_file = None;
         let mut folders = BTreeSet::new();
         'files: for (b, buffer) in batch.iter().enumerate() {
             for (e, effect) in buffer.0.iter().enumerate() {
                 if let Effect::Data(file, bytes) = effect {
+                    first_file.get_or_insert((b, e));
                     match self.store.place_data(file, bytes) {
                         Ok(folder) => {
                             folders.insert(folder);
@@ -154,47 +157,43 @@ impl RunSink<'_> {
                 }
             }
         }
-        if let Err(x) = self.store.make_durable(&folders) {
-            // No file of this batch is known durable: none is journaled.
-            failed = Some(((0, 0), x));
+        if let (Some(at), false) = (first_file, folders.is_empty())
+            && let Err(x) = self.store.make_durable(&folders)
+        {
+            // No file of the group is known durable: nothing from the first
+            // file on is journaled.
+            if failed.as_ref().is_none_or(|(f, _)| at < *f) {
+                failed = Some((at, x));
+            }
         }
         let end = failed.as_ref().map_or((usize::MAX, 0), |(at, _)| *at);
-        let mut heard = Vec::new();
-        'journal: for (b, buffer) in batch.into_iter().enumerate() {
+        for (b, buffer) in batch.into_iter().enumerate() {
             for (e, effect) in buffer.0.into_iter().enumerate() {
                 if (b, e) >= end {
-                    break 'journal;
+                    break;
                 }
                 let journaled = match effect {
-                    Effect::Record(event) => self.store.record_unsynced(*event),
-                    Effect::Data(file, bytes) => {
-                        self.store.record_unsynced(file_written(&file, &bytes))
+                    Effect::Record(event) => self.store.record(*event),
+                    Effect::Data(file, bytes) => self.store.record(file_written(&file, &bytes)),
+                    Effect::Step(p, i, n, what) => {
+                        self.observer.step(&p, i, n, &what);
+                        Ok(())
                     }
-                    heard_only => {
-                        heard.push(heard_only);
+                    Effect::Telemetry(p, i, layout, samples) => {
+                        self.observer.telemetry(&p, i, &layout, &samples);
+                        Ok(())
+                    }
+                    Effect::TrialDone(p, i, v, unit) => {
+                        self.observer.trial_done(&p, i, v, &unit);
                         Ok(())
                     }
                 };
-                if let Err(x) = journaled {
-                    failed = Some(((b, e), x));
-                    break 'journal;
-                }
-            }
-        }
-        let synced = self.store.sync_journal();
-        for effect in heard {
-            match effect {
-                Effect::Step(p, i, n, what) => self.observer.step(&p, i, n, &what),
-                Effect::Telemetry(p, i, layout, samples) => {
-                    self.observer.telemetry(&p, i, &layout, &samples)
-                }
-                Effect::TrialDone(p, i, v, unit) => self.observer.trial_done(&p, i, v, &unit),
-                Effect::Record(_) | Effect::Data(..) => {}
+                journaled.map_err(store_error(&dir))?;
             }
         }
         match failed {
             Some((_, x)) => Err(store_error(&dir)(x)),
-            None => synced.map_err(store_error(&dir)),
+            None => Ok(()),
         }
     }
 }
@@ -205,8 +204,7 @@ pub fn default_jobs() -> usize {
 }
 
 /// The most trials one group commit takes, and how long (wall time) the
-/// run waits for the next finished trial before it commits fewer. A crash
-/// loses at most these trials' work, which the resume does again.
+/// run waits for the next finished trial before it commits fewer.
 const GROUP: usize = 16;
 const GROUP_WAIT: Duration = Duration::from_millis(20);
 
@@ -265,9 +263,9 @@ where
         }
         drop(tx);
         // Take the trials in order as they finish (a later one waits), in
-        // group commits of up to GROUP trials, or what is ready when the
-        // next does not come within GROUP_WAIT: one folder sync and one
-        // journal sync for several trials instead of for each.
+        // groups of up to GROUP trials, or what is ready when the next does
+        // not come within GROUP_WAIT: their files made durable by one sync
+        // instead of two a file.
         let mut waiting = BTreeMap::new();
         let mut out = Vec::with_capacity(items.len());
         let ready = |waiting: &BTreeMap<usize, (Result<T, RunError>, Buffer, Duration)>, from| {
@@ -296,22 +294,28 @@ where
                     Err(_) => break,
                 }
             }
-            let (n, _) = ready(&waiting, out.len());
-            let (mut batch, mut results) = (Vec::new(), Vec::new());
-            for k in out.len()..out.len() + n {
-                let Some((result, buffer, took)) = waiting.remove(&k) else {
+            // Everything ready, in groups of at most GROUP.
+            loop {
+                let (n, _) = ready(&waiting, out.len());
+                if n == 0 {
                     break;
-                };
-                virtual_time += took;
-                batch.push(buffer);
-                results.push(result);
-            }
-            let taken = sink
-                .commit(batch)
-                .and_then(|()| results.into_iter().try_for_each(|r| r.map(|v| out.push(v))));
-            if let Err(e) = taken {
-                stop.store(true, Ordering::Relaxed);
-                return Err(e);
+                }
+                let (mut batch, mut results) = (Vec::new(), Vec::new());
+                for k in out.len()..out.len() + n.min(GROUP) {
+                    let Some((result, buffer, took)) = waiting.remove(&k) else {
+                        break;
+                    };
+                    virtual_time += took;
+                    batch.push(buffer);
+                    results.push(result);
+                }
+                let taken = sink
+                    .commit(batch)
+                    .and_then(|()| results.into_iter().try_for_each(|r| r.map(|v| out.push(v))));
+                if let Err(e) = taken {
+                    stop.store(true, Ordering::Relaxed);
+                    return Err(e);
+                }
             }
         }
         Ok(out)

@@ -3,10 +3,9 @@
 //! checksummed and chained events (`record`), each on disk before the run
 //! moves on, and the data files, each of which appears complete or not at
 //! all (written aside, then renamed, then the folder synced) with its hash
-//! journaled. Trials run in parallel are taken in group commits
-//! (`parallel`): their files placed, made durable together, then their
-//! entries appended with one sync; an entry never names a file not yet on
-//! disk. One process writes a run at a time (`record::lock`).
+//! journaled. The files of trials run in parallel are made durable in
+//! groups (`parallel`): placed, then synced together, before any entry
+//! names them. One process writes a run at a time (`record::lock`).
 
 use crate::record::chain::encode;
 use crate::record::lock::{LockError, RunLock};
@@ -40,6 +39,8 @@ pub struct RunStore {
     /// Set when a failed append could not be cut back: nothing more is
     /// appended, so the damage stays a torn last line.
     poisoned: bool,
+    /// Whether one `syncfs` makes a group of files durable here.
+    syncfs: bool,
 }
 
 /// A run directory that cannot be written.
@@ -230,6 +231,28 @@ fn crash_point() -> Option<(u64, bool)> {
     n.trim().parse().ok().map(|n| (n, torn))
 }
 
+/// Whether one `syncfs` of the filesystem holding `dir` makes the files
+/// written there durable and reports a failure if it did not: Linux 5.8 or
+/// later (earlier kernels return success whatever the writeback did), and
+/// not a FUSE mount (which may ignore the call).
+#[cfg(target_os = "linux")]
+fn syncfs_is_sound(dir: &Path) -> bool {
+    use nix::sys::statfs::{FUSE_SUPER_MAGIC, statfs};
+    let release = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default();
+    let mut numbers = release
+        .trim()
+        .split(['.', '-'])
+        .map(|p| p.parse::<u32>().unwrap_or(0));
+    let version = (numbers.next().unwrap_or(0), numbers.next().unwrap_or(0));
+    let fuse = statfs(dir).map_or(true, |s| s.filesystem_type() == FUSE_SUPER_MAGIC);
+    version >= (5, 8) && !fuse
+}
+
+#[cfg(not(target_os = "linux"))]
+fn syncfs_is_sound(_: &Path) -> bool {
+    false
+}
+
 /// The journal entry of a data file written to `relative` with `bytes`.
 pub(crate) fn file_written(relative: &str, bytes: &[u8]) -> Event {
     Event::FileWritten(FileWritten {
@@ -255,6 +278,7 @@ impl RunStore {
         let journal = open_journal(&path)?;
         sync_dir(root).map_err(io_at(root))?;
         Ok(RunStore {
+            syncfs: syncfs_is_sound(&dir),
             dir,
             journal,
             seq: 0,
@@ -315,6 +339,7 @@ impl RunStore {
             written_here: 0,
             good_len,
             poisoned: false,
+            syncfs: syncfs_is_sound(dir),
         };
         if let Some(t) = torn {
             let event = Event::TornLineSetAside(TornLine {
@@ -349,24 +374,6 @@ impl RunStore {
     /// cannot glue onto half a line); if even that fails, the journal takes
     /// no more lines and the next open sets the torn one aside.
     pub fn record(&mut self, event: Event) -> std::io::Result<()> {
-        self.append(event, true)
-    }
-
-    /// Append one event to the journal without waiting for the disk: part
-    /// of a group commit, which [`Self::sync_journal`] ends. A process that
-    /// dies before that loses nothing (the line is in the file); a machine
-    /// that loses power may lose the lines since the last sync, and with
-    /// them only work the resume does again.
-    pub(crate) fn record_unsynced(&mut self, event: Event) -> std::io::Result<()> {
-        self.append(event, false)
-    }
-
-    /// Wait until every line appended so far is on disk.
-    pub(crate) fn sync_journal(&mut self) -> std::io::Result<()> {
-        self.journal.sync_data()
-    }
-
-    fn append(&mut self, event: Event, sync: bool) -> std::io::Result<()> {
         if self.poisoned {
             return Err(std::io::Error::other(
                 "the journal's last append failed and could not be undone; resume the run to go on",
@@ -386,13 +393,10 @@ impl RunStore {
             self.journal.sync_data()?;
             std::process::abort();
         }
-        let appended = self.journal.write_all(line.as_bytes()).and_then(|()| {
-            if sync {
-                self.journal.sync_data()
-            } else {
-                Ok(())
-            }
-        });
+        let appended = self
+            .journal
+            .write_all(line.as_bytes())
+            .and_then(|()| self.journal.sync_data());
         if let Err(e) = appended {
             let undone = self
                 .journal
@@ -422,28 +426,26 @@ impl RunStore {
         Ok(target)
     }
 
-    /// The first half of [`Self::write_data`] in a group commit: the file
+    /// The first half of [`Self::write_data`] for a group of files: the file
     /// whole under its name; returns its folder, for [`Self::make_durable`].
     /// Its journal entry ([`file_written`]) must wait for that.
     pub(crate) fn place_data(&self, relative: &str, bytes: &[u8]) -> std::io::Result<PathBuf> {
         let target = inside(&self.dir, relative)?;
         // Where the whole filesystem can be synced at once, the bytes wait
         // for that one sync; elsewhere each file is synced.
-        place_atomic_via(&target, bytes, create_aside, !cfg!(target_os = "linux"))
+        place_atomic_via(&target, bytes, create_aside, !self.syncfs)
     }
 
     /// Make the files placed by [`Self::place_data`] in `folders` durable,
-    /// bytes and names: on Linux one `syncfs` of the run's filesystem (the
-    /// whole group at the cost of about one file's sync), elsewhere a sync
-    /// of each folder.
+    /// bytes and names: one `syncfs` of the run's filesystem where that is
+    /// sound (the whole group at the cost of about one file's sync),
+    /// elsewhere a sync of each folder (each file was synced when placed).
     pub(crate) fn make_durable(&self, folders: &BTreeSet<PathBuf>) -> std::io::Result<()> {
         #[cfg(target_os = "linux")]
-        {
-            let _ = folders;
+        if self.syncfs {
             let dir = File::open(&self.dir)?;
-            nix::unistd::syncfs(&dir).map_err(std::io::Error::from)
+            return nix::unistd::syncfs(&dir).map_err(std::io::Error::from);
         }
-        #[cfg(not(target_os = "linux"))]
         folders.iter().try_for_each(|f| sync_dir(f))
     }
 
