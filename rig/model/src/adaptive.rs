@@ -449,6 +449,9 @@ impl Simulator {
     }
 
     /// The smooth state's derivative at `x`, with `cos ψ` and `sin ψ`.
+    /// Inlined into the integrator's closure: a call and the state's copy
+    /// in and out were 8 % of a flick's instructions (callgrind).
+    #[inline(always)]
     fn rhs(
         &self,
         x: &Smooth,
