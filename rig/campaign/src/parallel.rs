@@ -209,7 +209,10 @@ const GROUP: usize = 16;
 const GROUP_WAIT: Duration = Duration::from_millis(20);
 
 /// What one trial returned, with its effects and its virtual duration.
-type Finished<T> = (usize, Result<T, RunError>, Buffer, Duration);
+type Done<T> = (Result<T, RunError>, Buffer, Duration);
+
+/// A finished trial and its place in the order.
+type Finished<T> = (usize, Done<T>);
 
 /// Run `job` for each of `items` (in order as far as the run can tell):
 /// one at a time in this runtime, or on up to `cx.jobs` threads when the
@@ -254,8 +257,7 @@ where
                 while !stop.load(Ordering::Relaxed) {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&item) = items.get(k) else { break };
-                    let finished = run_alone(env, job, item);
-                    if tx.send((k, finished.0, finished.1, finished.2)).is_err() {
+                    if tx.send((k, run_alone(env, job, item))).is_err() {
                         break;
                     }
                 }
@@ -268,7 +270,7 @@ where
         // instead of two a file.
         let mut waiting = BTreeMap::new();
         let mut out = Vec::with_capacity(items.len());
-        let ready = |waiting: &BTreeMap<usize, (Result<T, RunError>, Buffer, Duration)>, from| {
+        let ready = |waiting: &BTreeMap<usize, Done<T>>, from| {
             let mut n = 0;
             while let Some((result, ..)) = waiting.get(&(from + n)) {
                 n += 1;
@@ -278,8 +280,8 @@ where
             }
             (n, false)
         };
-        while let Ok((k, result, buffer, took)) = rx.recv() {
-            waiting.insert(k, (result, buffer, took));
+        while let Ok((k, done)) = rx.recv() {
+            waiting.insert(k, done);
             let deadline = std::time::Instant::now() + GROUP_WAIT;
             loop {
                 let (n, failed) = ready(&waiting, out.len());
@@ -288,8 +290,8 @@ where
                 }
                 let left = deadline.saturating_duration_since(std::time::Instant::now());
                 match rx.recv_timeout(left) {
-                    Ok((k, result, buffer, took)) => {
-                        waiting.insert(k, (result, buffer, took));
+                    Ok((k, done)) => {
+                        waiting.insert(k, done);
                     }
                     Err(_) => break,
                 }
@@ -326,11 +328,7 @@ where
 }
 
 /// One trial in a paused runtime of its own, with a bench of its own.
-fn run_alone<T, J>(
-    env: &TrialEnv<'_>,
-    job: &J,
-    item: usize,
-) -> (Result<T, RunError>, Buffer, Duration)
+fn run_alone<T, J>(env: &TrialEnv<'_>, job: &J, item: usize) -> Done<T>
 where
     J: AsyncFn(&TrialEnv<'_>, &mut Bench<'_>, &mut dyn TrialSink, usize) -> Result<T, RunError>,
 {
