@@ -266,6 +266,13 @@ impl RunStore {
     /// A new run directory under `root` for `campaign`, created now and
     /// locked.
     pub fn create(root: &Path, campaign: &str, now: SystemTime) -> Result<RunStore, StoreError> {
+        if root.exists() && !root.is_dir() {
+            // create_dir_all would say only "File exists".
+            return Err(io_at(root)(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "is not a folder: runs go in a folder (give --out a folder, or a path that does not exist yet)",
+            )));
+        }
         std::fs::create_dir_all(root).map_err(io_at(root))?;
         let nanos = now
             .duration_since(UNIX_EPOCH)
@@ -498,6 +505,22 @@ mod tests {
         assert_eq!(files[0].1.path, "a/b.csv");
         assert_eq!(files[0].1.sha256, sha256_hex(b"x,y\n"));
         std::fs::remove_dir_all(root).ok();
+    }
+
+    #[test]
+    fn a_runs_root_that_is_a_file_is_refused_by_name() {
+        let root = scratch("a-file");
+        std::fs::create_dir_all(root.parent().unwrap()).unwrap();
+        std::fs::write(&root, b"x").unwrap();
+        let e = RunStore::create(&root, "test", SystemTime::now())
+            .err()
+            .expect("a file is no runs folder");
+        let text = e.to_string();
+        assert!(
+            text.contains(&*root.to_string_lossy()) && text.contains("is not a folder"),
+            "{text}"
+        );
+        std::fs::remove_file(root).ok();
     }
 
     #[test]
