@@ -1,6 +1,7 @@
 //! Spike (issue 19): headless Chromium, driven through chromedriver by a
 //! WebDriver client, reads a page the daemon serves on loopback. Skips, and
-//! says why, when chromedriver is not installed.
+//! says why, when chromedriver is not installed; fails then under
+//! `RIG_REQUIRE_BROWSER=1`, which `.ci/run` sets after installing it.
 
 mod common;
 use common::daemon::*;
@@ -11,7 +12,12 @@ use std::time::Duration;
 #[tokio::test]
 async fn headless_chromium_reads_a_page_from_the_daemon() {
     let Ok(driver_path) = which("chromedriver") else {
-        eprintln!("SKIPPED: chromedriver is not installed (apt-get install chromium-driver)");
+        let why = "chromedriver is not installed (scripts/browser/setup.sh installs it)";
+        assert!(
+            std::env::var_os("RIG_REQUIRE_BROWSER").is_none(),
+            "RIG_REQUIRE_BROWSER is set but {why}"
+        );
+        eprintln!("SKIPPED: {why}");
         return;
     };
     let runs = std::env::temp_dir().join(format!("rig-browser-{}", std::process::id()));
