@@ -44,6 +44,7 @@ async fn headless_chromium_reads_a_page_from_the_daemon() {
         Ok(c) => c,
         Err(e) => {
             let _ = driver.kill();
+            let _ = driver.wait();
             panic!("chromedriver: {e}");
         }
     };
@@ -58,6 +59,7 @@ async fn headless_chromium_reads_a_page_from_the_daemon() {
     let png = client.screenshot().await.unwrap();
     client.close().await.unwrap();
     let _ = driver.kill();
+    let _ = driver.wait();
     assert!(body.contains("ok") || body.contains("status"), "{body}");
     assert!(png.len() > 1000);
     std::fs::remove_dir_all(runs).ok();
