@@ -230,7 +230,9 @@ where
 {
     let env = cx.trial_env();
     let jobs = cx.jobs.min(items.len());
-    if jobs <= 1 || !cx.station.virtual_time() {
+    // A person answers one prompt at a time, in the order a serial run
+    // would put them.
+    if jobs <= 1 || !cx.station.virtual_time() || cx.station.operator.person {
         let mut out = Vec::with_capacity(items.len());
         for &item in items {
             let mut sink = RunSink {

@@ -196,6 +196,24 @@ fn readback_stats(robot: &TrialRobot) -> Option<ReadbackStats> {
 }
 
 /// Which attempt at which trial, for [`Context::attempt_failed`].
+/// Journal what a person was asked during an attempt, and their answers,
+/// before the attempt's own outcome.
+fn journal_answers(
+    sink: &mut dyn TrialSink,
+    protocol: &str,
+    trial: usize,
+    attempt: u32,
+    hands: &mut crate::trials::Hands,
+) -> Result<(), RunError> {
+    for mut answered in hands.take_answers() {
+        answered.protocol = protocol.to_string();
+        answered.trial = trial;
+        answered.attempt = attempt;
+        sink.record(Event::OperatorAnswered(answered))?;
+    }
+    Ok(())
+}
+
 struct Attempt<'a> {
     protocol: &'a str,
     trial: usize,
@@ -297,6 +315,7 @@ async fn battery_trial(
             _ = cancelled(&mut cancel) => None,
             r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
         };
+        journal_answers(sink, &battery.name, trial.index, attempt, &mut hands)?;
         match outcome {
             None => {
                 let during = format!("{} {what}", battery.name);
@@ -486,6 +505,7 @@ async fn slope_bisection(
             _ = cancelled(&mut cancel) => None,
             r = slope_trial(&mut robot.robot, &mut hands, slope, leg_hz) => Some(r),
         };
+        journal_answers(sink, &slope.name, index, attempt, &mut hands)?;
         match outcome {
             None => {
                 let during = format!("{} {what}", slope.name);

@@ -84,6 +84,9 @@ pub struct RunOptions {
     /// one at a time on any other); 0, the default, is one per core. The
     /// journal and every file are the same for any number.
     pub jobs: usize,
+    /// Where a person is asked an operator step (the terminal when unset;
+    /// the daemon adds its web console).
+    pub desks: Option<Vec<std::sync::Arc<dyn crate::operator::Desk>>>,
 }
 
 /// One protocol's result.
@@ -434,6 +437,7 @@ pub async fn run_campaign(
     let mut bench = Bench::new(station);
     bench.capture = options.capture.clone();
     bench.replay = options.replay.clone();
+    bench.desks = options.desks.clone();
     let mut cx = Context {
         store: &mut store,
         bench: &mut bench,

@@ -54,7 +54,27 @@ pub struct Station {
     /// Run on the wall clock even when every device is emulated (a demo, or
     /// a test that must interrupt a run part-way).
     pub wall_clock: bool,
+    /// Who does the operator's part of a trial.
+    pub operator: OperatorRole,
 }
+
+/// Who does the operator's steps (hold the robot up, set the slope, say
+/// what it did), and how long a person has to answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatorRole {
+    /// A person answers (always on a real robot; on the emulated station
+    /// when `[operator] who = "person"`, to rehearse the prompts: the twin's
+    /// environment still follows the protocol, and the person's answer is
+    /// the one used and journaled).
+    pub person: bool,
+    /// How long a prompt waits for its answer before the trial fails and
+    /// the run stops with the robot stopped (`operator.timeout_s`).
+    pub timeout: Duration,
+}
+
+/// How long a prompt waits for a person by default: time to walk to the
+/// bench, set a slope stage and come back.
+pub const DEFAULT_OPERATOR_TIMEOUT: Duration = Duration::from_secs(600);
 
 /// How to reach a serial device.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -196,6 +216,14 @@ struct RawStation {
     dynamometer: Option<RawDynoRole>,
     tracker: Option<crate::tracker_role::RawTrackerRole>,
     clock: Option<Spanned<String>>,
+    operator: Option<RawOperator>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOperator {
+    who: Option<Spanned<String>>,
+    timeout_s: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -260,6 +288,45 @@ fn seconds(
                 .map(Duration::from_secs_f64)
         })
         .transpose()
+}
+
+/// The `[operator]` table: a real robot always has a person; the twin
+/// plays the operator on the emulated station unless a person is asked for.
+fn operator_role(
+    check: &Checker,
+    raw: Option<&RawOperator>,
+    robot: Option<&RobotRole>,
+) -> Result<OperatorRole, FixtureError> {
+    let real = robot.is_some_and(|r| matches!(r.location, RobotLocation::Serial(_)));
+    let person = match raw.and_then(|o| o.who.as_ref()) {
+        None => real,
+        Some(who) => match who.get_ref().as_str() {
+            "person" => true,
+            "twin" if real => {
+                return Err(check.invalid(
+                    who.span(),
+                    "operator.who = \"twin\" needs an emulated robot: a robot on a serial port is handled by a person; give \"person\" or leave it out".to_string(),
+                ));
+            }
+            "twin" => false,
+            other => {
+                return Err(check.invalid(
+                    who.span(),
+                    format!(
+                        "operator.who = \"{}\" is unknown: give \"person\" (prompts in the console and the daemon's web page) or \"twin\" (the emulated robot's environment plays the operator)",
+                        crate::plan::shown(other)
+                    ),
+                ));
+            }
+        },
+    };
+    let timeout = match raw.and_then(|o| o.timeout_s.as_ref()) {
+        None => DEFAULT_OPERATOR_TIMEOUT,
+        Some(t) => {
+            Duration::from_secs_f64(check.range("operator.timeout_s", t, 1.0, true, 86_400.0)?)
+        }
+    };
+    Ok(OperatorRole { person, timeout })
 }
 
 fn serial(
@@ -618,6 +685,7 @@ pub fn parse_station(path: &Path, text: &str) -> Result<Station, FixtureError> {
         .as_ref()
         .map(|r| robot_role(&check, path, r))
         .transpose()?;
+    let operator = operator_role(&check, raw.operator.as_ref(), robot.as_ref())?;
     let tracker = match &raw.tracker {
         Some(t) => Some(crate::tracker_role::tracker_role(&check, path, t)?),
         None => robot
@@ -627,6 +695,7 @@ pub fn parse_station(path: &Path, text: &str) -> Result<Station, FixtureError> {
     };
     Ok(Station {
         wall_clock,
+        operator,
         tracker,
         name: raw.name,
         source: path.to_path_buf(),

@@ -4,7 +4,7 @@
 //! the operator's hands (the twin's environment, or a person at the console),
 //! and the command sequence of a robot trial and of a slope bisection.
 
-use crate::operator::{Console, Operator};
+use crate::operator::{Desk, Person, Terminal};
 use crate::protocols::slope::{Bisection, Outcome, SlopeFriction};
 use crate::protocols::{Gains, RobotTrial};
 use crate::runner::RunError;
@@ -34,8 +34,14 @@ pub struct TrialRobot {
 pub enum Hands {
     /// The twin's environment stands in for the operator.
     Twin(SharedTwin),
-    /// A person at the console.
-    Console(Console),
+    /// A person does the steps and answers; on the emulated station (a
+    /// rehearsal) the twin's environment still follows the protocol.
+    Person {
+        /// Who is asked.
+        person: Person,
+        /// The twin, when the robot is emulated.
+        twin: Option<SharedTwin>,
+    },
 }
 
 /// Mix a campaign seed with a protocol and trial number (SplitMix64), so
@@ -56,6 +62,8 @@ pub struct Bench<'a> {
     pub capture: Option<std::path::PathBuf>,
     /// Play this capture instead of opening the serial robot's port.
     pub replay: Option<Arc<Capture>>,
+    /// Where a person is asked (the terminal unless set).
+    pub desks: Option<Vec<Arc<dyn Desk>>>,
 }
 
 fn link(role: &RobotRole) -> RobotLink {
@@ -75,6 +83,7 @@ impl<'a> Bench<'a> {
             serial_robot: None,
             capture: None,
             replay: None,
+            desks: None,
         }
     }
 
@@ -182,11 +191,22 @@ impl<'a> Bench<'a> {
         }
     }
 
-    /// The hands for a trial on `robot`.
+    /// The hands for a trial on `robot`: the twin's, unless the station
+    /// has a person do the operator's part.
     pub fn hands(&self, robot: &TrialRobot) -> Hands {
+        let operator = self.station.operator;
         match &robot.twin {
-            Some(t) => Hands::Twin(t.clone()),
-            None => Hands::Console(Console::default()),
+            Some(t) if !operator.person => Hands::Twin(t.clone()),
+            twin => {
+                let desks = self
+                    .desks
+                    .clone()
+                    .unwrap_or_else(|| vec![Arc::new(Terminal::shared()) as Arc<dyn Desk>]);
+                Hands::Person {
+                    person: Person::new(desks, operator.timeout),
+                    twin: twin.clone(),
+                }
+            }
         }
     }
 }
@@ -213,7 +233,7 @@ pub enum TrialError {
 
 impl Hands {
     fn set_environment(&mut self, change: impl FnOnce(&mut Environment)) {
-        if let Hands::Twin(t) = self {
+        if let Hands::Twin(t) | Hands::Person { twin: Some(t), .. } = self {
             let mut twin = t.lock().expect("twin lock");
             let mut env = twin.environment();
             change(&mut env);
@@ -221,61 +241,78 @@ impl Hands {
         }
     }
 
+    /// Every prompt put to a person since the last call, for the journal.
+    pub fn take_answers(&mut self) -> Vec<crate::record::OperatorAnswered> {
+        match self {
+            Hands::Twin(_) => Vec::new(),
+            Hands::Person { person, .. } => person.take_answers(),
+        }
+    }
+
     /// Hold the robot off the ground, or put it down.
     pub async fn hold_in_air(&mut self, airborne: bool) -> Result<(), TrialError> {
-        match self {
-            Hands::Twin(_) => {
-                self.set_environment(|e| e.airborne = airborne);
-                Ok(())
-            }
-            Hands::Console(c) => {
-                let action = if airborne {
-                    "Hold the robot in the air by its body, legs free, tail clear of your hand."
-                } else {
-                    "Put the robot back on the floor."
-                };
-                Ok(c.instruct(action).await?)
-            }
+        self.set_environment(|e| e.airborne = airborne);
+        if let Hands::Person { person, .. } = self {
+            let action = if airborne {
+                "Hold the robot in the air by its body, legs free, tail clear of your hand."
+            } else {
+                "Put the robot back on the floor."
+            };
+            person.instruct(action).await?;
         }
+        Ok(())
     }
 
     /// Set the slope stage and place the robot on it, facing uphill.
     pub async fn set_slope(&mut self, degrees: f64) -> Result<(), TrialError> {
-        match self {
-            Hands::Twin(_) => {
-                self.set_environment(|e| e.slope_deg = degrees);
-                Ok(())
-            }
-            Hands::Console(c) => Ok(c
+        self.set_environment(|e| e.slope_deg = degrees);
+        if let Hands::Person { person, .. } = self {
+            person
                 .instruct(&format!(
                     "Set the slope to {degrees:.2}° and place the robot at the mark, facing uphill."
                 ))
-                .await?),
+                .await?;
         }
+        Ok(())
     }
 
     /// What the robot did on the slope.
     pub async fn slope_outcome(&mut self) -> Result<Outcome, TrialError> {
+        // A centimetre either way is movement an operator would see.
+        let seen = |t: &SharedTwin| {
+            let progress = t.lock().expect("twin lock").slope_progress();
+            let outcome = if progress > 0.01 {
+                Outcome::Climbed
+            } else if progress < -0.01 {
+                Outcome::Slid
+            } else {
+                Outcome::Held
+            };
+            (outcome, progress)
+        };
         match self {
-            Hands::Twin(t) => {
-                let progress = t.lock().expect("twin lock").slope_progress();
-                // A centimetre either way is movement an operator would see.
-                Ok(if progress > 0.01 {
-                    Outcome::Climbed
-                } else if progress < -0.01 {
-                    Outcome::Slid
-                } else {
-                    Outcome::Held
-                })
-            }
-            Hands::Console(c) => {
-                let answer = c
+            Hands::Twin(t) => Ok(seen(t).0),
+            Hands::Person { person, twin } => {
+                let hint = twin.as_ref().map(|t| {
+                    let (outcome, progress) = seen(t);
+                    format!(
+                        "rehearsal on the emulated robot: it {} ({:+.1} cm along the slope)",
+                        outcome.name(),
+                        progress * 100.0
+                    )
+                });
+                let answer = person
                     .ask(
                         "Did the robot climb, hold its place, or slide down?",
                         &Outcome::ANSWERS,
+                        hint,
                     )
                     .await?;
-                Ok(Outcome::from_answer(&answer).expect("the console only takes valid answers"))
+                Outcome::from_answer(&answer).ok_or_else(|| {
+                    TrialError::Operator(std::io::Error::other(format!(
+                        "{answer:?} is not an outcome"
+                    )))
+                })
             }
         }
     }

@@ -286,6 +286,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         replay: None,
         judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
         jobs: args.jobs.map_or(0, usize::from),
+        desks: None,
     };
     let virtual_time = station.virtual_time();
     let mut bars = Bars {

@@ -42,6 +42,9 @@ pub enum Event {
     DynoPoint(DynoPoint),
     /// A data file was written whole inside the run directory.
     FileWritten(FileWritten),
+    /// The operator was asked something during a trial: what, the answer,
+    /// where the answer came from and when (or that none came in time).
+    OperatorAnswered(OperatorAnswered),
     /// A protocol ran to its end.
     ProtocolDone(ProtocolDone),
     /// A protocol stopped on an error.
@@ -72,6 +75,7 @@ impl Event {
             Event::TrialAttemptFailed(_) => "trial_attempt_failed",
             Event::DynoPoint(_) => "dyno_point",
             Event::FileWritten(_) => "file_written",
+            Event::OperatorAnswered(_) => "operator_answered",
             Event::ProtocolDone(_) => "protocol_done",
             Event::ProtocolFailed(_) => "protocol_failed",
             Event::Interrupted(_) => "interrupted",
@@ -374,6 +378,31 @@ pub struct Interrupted {
     pub motors_off: Option<bool>,
     /// Whether the dynamometer released its brake, where a sweep ran.
     pub brake_released: Option<bool>,
+}
+
+/// One prompt to the operator during a trial attempt, and its answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorAnswered {
+    /// The protocol's name.
+    pub protocol: String,
+    /// The trial's index in its protocol.
+    pub trial: usize,
+    /// The attempt at the trial, from 1.
+    pub attempt: u32,
+    /// The prompt as the operator saw it.
+    pub prompt: String,
+    /// The answers it allowed (`done` for an instruction).
+    pub choices: Vec<String>,
+    /// The answer given; none when nobody answered in time.
+    pub answer: Option<String>,
+    /// Where the answer came from (`browser`, `terminal`, `http client`),
+    /// with the client's address where there is one.
+    pub source: Option<String>,
+    /// When the prompt was shown (UTC).
+    pub asked_utc: String,
+    /// When it was answered, or given up on (UTC).
+    pub closed_utc: String,
 }
 
 /// A failed attempt at a trial.
