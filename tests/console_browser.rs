@@ -1,17 +1,148 @@
-//! Spike (issue 19): headless Chromium, driven through chromedriver by a
-//! WebDriver client, reads a page the daemon serves on loopback. Skips, and
-//! says why, when chromedriver is not installed; fails then under
+//! The web console in a real browser: headless Chromium (Debian's package,
+//! installed by `scripts/browser/setup.sh`) driven through chromedriver by a
+//! WebDriver client. It starts the daemon on 127.0.0.1, opens the console,
+//! submits a campaign on the emulated station with a person doing the
+//! operator's part (`tests/console/`), sees progress and each trial's
+//! figures appear, answers every operator prompt by clicking in the page,
+//! and sees the report; the page reports no errors. Screenshots at a laptop
+//! width (1366×768) and a phone width (390×844) are kept in
+//! `target/console-screenshots/`. How long after its read-back each trial's
+//! figures were on the page is logged, not asserted (a test is no timer).
+//!
+//! Skips, and says why, when chromedriver is not installed; fails then under
 //! `RIG_REQUIRE_BROWSER=1`, which `.ci/run` sets after installing it.
 
 mod common;
+use common::ROOT;
 use common::daemon::*;
 
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use fantoccini::{Client, Locator};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long the whole campaign may take before the test gives up: it runs
+/// in well under a minute; this only keeps a broken page from hanging CI.
+const GIVE_UP: Duration = Duration::from_secs(240);
+
+/// Chromedriver, killed when dropped.
+struct Driver(Child);
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The browser's console log, through chromedriver's log endpoint (not in
+/// the W3C protocol, so issued as a raw command).
+#[derive(Debug)]
+struct BrowserLog;
+
+impl fantoccini::wd::WebDriverCompatibleCommand for BrowserLog {
+    fn endpoint(
+        &self,
+        base: &url::Url,
+        session: Option<&str>,
+    ) -> Result<url::Url, url::ParseError> {
+        base.join(&format!("session/{}/se/log", session.unwrap_or("")))
+    }
+    fn method_and_body(&self, _: &url::Url) -> (http::Method, Option<String>) {
+        (http::Method::POST, Some(r#"{"type":"browser"}"#.into()))
+    }
+}
+
+fn which(name: &str) -> Option<PathBuf> {
+    std::env::split_paths(&std::env::var_os("PATH")?)
+        .map(|d| d.join(name))
+        .find(|f| f.is_file())
+}
+
+fn shots() -> PathBuf {
+    let dir = Path::new(ROOT).join("target/console-screenshots");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+async fn shoot(client: &Client, name: &str) {
+    let png = client.screenshot().await.unwrap();
+    assert!(png.len() > 1000, "screenshot {name} is empty");
+    let path = shots().join(format!("{name}.png"));
+    std::fs::write(&path, png).unwrap();
+    eprintln!("console: screenshot {}", path.display());
+}
+
+async fn js(client: &Client, script: &str) -> Value {
+    client.execute(script, vec![]).await.unwrap()
+}
+
+/// Start chromedriver on a free port and open a headless Chromium session.
+async fn browser(driver_path: &Path) -> (Driver, Client) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let driver = Driver(
+        Command::new(driver_path)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let started = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "chromedriver did not listen on {port}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        serde_json::json!({"args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768"]}),
+    );
+    caps.insert(
+        "goog:loggingPrefs".into(),
+        serde_json::json!({"browser": "ALL"}),
+    );
+    let client =
+        fantoccini::ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+            .capabilities(caps)
+            .connect(&format!("http://127.0.0.1:{port}"))
+            .await
+            .unwrap_or_else(|e| panic!("chromedriver: {e}"));
+    (driver, client)
+}
+
+/// What the page shows of an open prompt, if one is open.
+async fn open_prompt(client: &Client) -> Option<(String, String, Vec<String>, String)> {
+    let v = js(
+        client,
+        "const d = document.getElementById('prompt'); if (!d.open) return null;
+         return [document.getElementById('prompt-text').textContent,
+                 document.getElementById('prompt-hint').textContent,
+                 [...document.querySelectorAll('#prompt-choices button')].filter(b => !b.disabled).map(b => b.dataset.choice),
+                 document.getElementById('prompt-timeout').textContent];",
+    )
+    .await;
+    let a = v.as_array()?;
+    let text = |i: usize| a[i].as_str().unwrap_or("").to_string();
+    let choices = a[2]
+        .as_array()?
+        .iter()
+        .filter_map(|c| c.as_str().map(String::from))
+        .collect();
+    Some((text(0), text(1), choices, text(3)))
+}
 
 #[tokio::test]
-async fn headless_chromium_reads_a_page_from_the_daemon() {
-    let Ok(driver_path) = which("chromedriver") else {
+async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page() {
+    let Some(driver_path) = which("chromedriver") else {
         let why = "chromedriver is not installed (scripts/browser/setup.sh installs it)";
         assert!(
             std::env::var_os("RIG_REQUIRE_BROWSER").is_none(),
@@ -21,56 +152,287 @@ async fn headless_chromium_reads_a_page_from_the_daemon() {
         return;
     };
     let runs = std::env::temp_dir().join(format!("rig-browser-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&runs);
     let d = daemon(&runs, &[]);
-    let port = 9515 + (std::process::id() % 1000) as u16;
-    let mut driver = Command::new(driver_path)
-        .arg(format!("--port={port}"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    let mut caps = serde_json::Map::new();
-    caps.insert(
-        "goog:chromeOptions".into(),
-        serde_json::json!({"args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768"]}),
-    );
-    let client =
-        fantoccini::ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
-            .capabilities(caps)
-            .connect(&format!("http://127.0.0.1:{port}"))
-            .await;
-    let client = match client {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = driver.kill();
-            let _ = driver.wait();
-            panic!("chromedriver: {e}");
-        }
-    };
-    client.goto(&format!("{}/health", d.url)).await.unwrap();
-    let body = client
-        .find(fantoccini::Locator::Css("body"))
+    let (_driver, client) = browser(&driver_path).await;
+
+    client.goto(&format!("{}/", d.url)).await.unwrap();
+    let option = client
+        .wait()
+        .at_most(Duration::from_secs(20))
+        .for_element(Locator::Css(
+            "#campaign-file option[value='tests/console/console.toml']",
+        ))
+        .await
+        .expect("the console offers the test campaign among the allowed files");
+    option.click().await.unwrap();
+    client
+        .find(Locator::Id("submit"))
         .await
         .unwrap()
-        .text()
+        .click()
         .await
         .unwrap();
-    let png = client.screenshot().await.unwrap();
-    client.close().await.unwrap();
-    let _ = driver.kill();
-    let _ = driver.wait();
-    assert!(body.contains("ok") || body.contains("status"), "{body}");
-    assert!(png.len() > 1000);
-    std::fs::remove_dir_all(runs).ok();
-}
 
-fn which(name: &str) -> Result<std::path::PathBuf, ()> {
-    std::env::var_os("PATH")
-        .and_then(|p| {
-            std::env::split_paths(&p)
-                .map(|d| d.join(name))
-                .find(|f| f.is_file())
-        })
-        .ok_or(())
+    let started = Instant::now();
+    let mut answered: Vec<(String, String)> = Vec::new();
+    let mut plots_seen = 0;
+    let mut progress_seen = false;
+    let mut laptop_prompt_shot = false;
+    let mut phone = false;
+    let mut phone_prompt_shot = false;
+    let mut phone_figures_shot = false;
+    let mut slope_answers = 0;
+    loop {
+        assert!(
+            started.elapsed() < GIVE_UP,
+            "the campaign did not finish in the page within {GIVE_UP:?}; answered {answered:?}"
+        );
+        let state = js(
+            &client,
+            "return [document.getElementById('job-state').textContent,
+                     document.getElementById('step-what').textContent,
+                     document.getElementById('progress').value,
+                     document.getElementById('figures').dataset.count || '0',
+                     document.getElementById('figures').dataset.readBackMs || '',
+                     document.getElementById('figures').dataset.shownMs || '',
+                     document.getElementById('figures').querySelectorAll('img').length,
+                     document.getElementById('report-box').hidden,
+                     document.getElementById('plot-title').textContent];",
+        )
+        .await;
+        let s = state.as_array().unwrap();
+        let job_state = s[0].as_str().unwrap_or("");
+        if !s[1].as_str().unwrap_or("").is_empty() {
+            progress_seen = true;
+        }
+        let count: usize = s[3].as_str().unwrap_or("0").parse().unwrap_or(0);
+        if count > plots_seen {
+            plots_seen = count;
+            if plots_seen == 1 {
+                shoot(&client, "laptop-figures").await;
+            }
+            if phone && !phone_figures_shot {
+                shoot(&client, "phone-figures").await;
+                phone_figures_shot = true;
+            }
+        }
+        if job_state == "failed" || job_state == "cancelled" {
+            let errors = js(&client, "return window.rigErrors;").await;
+            panic!("the campaign {job_state} in the page: {state}; the page's errors: {errors}");
+        }
+        if !s[7].as_bool().unwrap_or(true) {
+            break;
+        }
+        if let Some((text, hint, choices, timeout)) = open_prompt(&client).await {
+            assert!(
+                timeout.contains("no answer") && timeout.contains("robot is stopped"),
+                "the dialog states the timeout and what happens then: {timeout:?}"
+            );
+            if !laptop_prompt_shot {
+                shoot(&client, "laptop-prompt").await;
+                laptop_prompt_shot = true;
+            }
+            if phone && !phone_prompt_shot {
+                shoot(&client, "phone-prompt").await;
+                phone_prompt_shot = true;
+            }
+            // An instruction takes "done"; a question is answered with what
+            // the rehearsal's twin did, as a person watching it would.
+            let choice = if choices == ["done"] {
+                "done".to_string()
+            } else {
+                slope_answers += 1;
+                choices
+                    .iter()
+                    .find(|c| hint.contains(&format!("it {c} ")))
+                    .cloned()
+                    .unwrap_or_else(|| panic!("no choice of {choices:?} in the hint {hint:?}"))
+            };
+            client
+                .find(Locator::Css(&format!(
+                    "#prompt-choices button[data-choice='{choice}']"
+                )))
+                .await
+                .unwrap()
+                .click()
+                .await
+                .unwrap();
+            answered.push((text, choice));
+            // Half way through the prompts the window becomes a phone's.
+            if answered.len() == 3 && !phone {
+                client.set_window_size(390, 844).await.unwrap();
+                phone = true;
+            }
+            continue;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    shoot(&client, "phone-report").await;
+    client.set_window_size(1366, 768).await.unwrap();
+    shoot(&client, "laptop-report").await;
+
+    let results = js(
+        &client,
+        "return [...document.querySelectorAll('#results tbody tr')].map(r => r.textContent);",
+    )
+    .await;
+    let report = js(&client, "return document.getElementById('report').srcdoc;").await;
+    let errors = js(&client, "return window.rigErrors;").await;
+    let plots = js(&client, "return window.rigPlots;").await;
+    // Measured, not asserted: the done-when line asks for it in the log.
+    for p in plots.as_array().unwrap() {
+        eprintln!(
+            "console: {} trial {}: {} figures on the page {} ms after the daemon read its telemetry back",
+            p["protocol"].as_str().unwrap_or(""),
+            p["trial"].as_u64().unwrap_or(0) + 1,
+            p["figures"],
+            p["shownMs"].as_f64().unwrap_or(f64::NAN)
+                - p["readBackMs"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+
+    // Cancelled from the page while a prompt waits: through the dialog's
+    // own cancel button and the confirmation.
+    client
+        .find(Locator::Css(
+            "#campaign-file option[value='tests/console/console.toml']",
+        ))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    client
+        .find(Locator::Id("submit"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    client
+        .wait()
+        .at_most(Duration::from_secs(60))
+        .for_element(Locator::Css("#prompt[open][data-id]"))
+        .await
+        .expect("the second campaign's first prompt opens");
+    client
+        .find(Locator::Id("prompt-cancel"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    client
+        .wait()
+        .at_most(Duration::from_secs(10))
+        .for_element(Locator::Css("#confirm[open]"))
+        .await
+        .expect("cancel asks to be confirmed");
+    shoot(&client, "laptop-cancel").await;
+    client
+        .find(Locator::Id("confirm-yes"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let cancelled_at = Instant::now();
+    loop {
+        let v = js(
+            &client,
+            "return [document.getElementById('job-id').textContent, document.getElementById('job-state').textContent, document.getElementById('prompt').open];",
+        )
+        .await;
+        if v[0] == "c0002" && v[1] == "cancelled" && v[2] == false {
+            break;
+        }
+        assert!(
+            cancelled_at.elapsed() < Duration::from_secs(60),
+            "the page did not show the campaign cancelled and its prompt gone: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let log = client.issue_cmd(BrowserLog).await;
+    client.close().await.unwrap();
+
+    assert!(progress_seen, "the page showed the running step");
+    assert!(
+        plots_seen >= 4,
+        "the page showed the figures of every robot trial (saw {plots_seen})"
+    );
+    assert!(
+        answered.len() >= 5,
+        "prompts answered in the page: {answered:?}"
+    );
+    assert!(
+        phone_prompt_shot && phone_figures_shot,
+        "the phone width was seen with a prompt and figures"
+    );
+    assert!(
+        slope_answers >= 1,
+        "a question was answered, not only instructions"
+    );
+    assert!(
+        answered.iter().any(|(t, _)| t.contains("Hold the robot")),
+        "{answered:?}"
+    );
+    let rows = results.as_array().unwrap();
+    assert!(
+        rows.iter()
+            .any(|r| r.as_str().unwrap_or("").contains("closed-loop")),
+        "results per condition: {results}"
+    );
+    assert!(
+        report.as_str().unwrap_or("").contains("console-rehearsal"),
+        "the report of the campaign is shown"
+    );
+    assert_eq!(errors, serde_json::json!([]), "the page noted errors");
+    // Chromedriver's log of the page's console: no errors at all (a
+    // resource refused by the page's policy or a failed request shows here).
+    match log {
+        Ok(entries) => {
+            let severe: Vec<&Value> = entries
+                .as_array()
+                .map(|a| a.iter().filter(|e| e["level"] == "SEVERE").collect())
+                .unwrap_or_default();
+            assert!(severe.is_empty(), "the browser's console: {severe:?}");
+        }
+        Err(e) => panic!("chromedriver's browser log could not be read: {e}"),
+    }
+
+    // The journal has every answer, where it came from and when.
+    let (_, job) = get(&format!("{}/campaigns/c0001", d.url));
+    assert_eq!(job["state"], "finished", "{job}");
+    let dir = PathBuf::from(job["run_dir"].as_str().unwrap());
+    let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
+    let journaled: Vec<Value> = journal
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .filter(|e| e["event"]["type"] == "operator_answered")
+        .map(|e| e["event"].clone())
+        .collect();
+    assert_eq!(journaled.len(), answered.len(), "{journaled:?}");
+    for (entry, (text, choice)) in journaled.iter().zip(&answered) {
+        assert_eq!(entry["prompt"], text.as_str());
+        assert_eq!(entry["answer"], choice.as_str());
+        assert_eq!(entry["source"], "browser");
+        assert!(
+            entry["closed_utc"]
+                .as_str()
+                .is_some_and(|t| t.ends_with('Z'))
+        );
+    }
+    let (_, second) = get(&format!("{}/campaigns/c0002", d.url));
+    assert_eq!(second["state"], "cancelled", "{second}");
+    let dir = PathBuf::from(second["run_dir"].as_str().unwrap());
+    let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
+    let stop = journal
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .find(|e| e["event"]["type"] == "interrupted")
+        .expect("the cancelled run journals its interruption");
+    assert_eq!(stop["event"]["robot_stopped"], true, "{stop}");
+    drop(d);
+    std::fs::remove_dir_all(runs).ok();
 }

@@ -147,7 +147,7 @@ impl Person {
             choices: choices.iter().map(|c| c.to_string()).collect(),
             timeout_s: timeout.as_secs_f64(),
             on_timeout: format!(
-                "with no answer in {}, the robot is stopped and the run stops here; its data so far is kept and `rig run --resume` goes on from this trial",
+                "with no answer in {}, the robot is stopped and the run stops here; its data so far is kept, and rig run --resume on its run folder goes on from this trial",
                 human(timeout)
             ),
             hint,

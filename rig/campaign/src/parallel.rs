@@ -61,7 +61,11 @@ pub(crate) struct RunSink<'a> {
 impl TrialSink for RunSink<'_> {
     fn record(&mut self, event: Event) -> Result<(), RunError> {
         let dir = self.store.dir().to_path_buf();
-        self.store.record(event).map_err(store_error(&dir))
+        self.store
+            .record(event.clone())
+            .map_err(store_error(&dir))?;
+        self.observer.journaled(&event);
+        Ok(())
     }
     fn write_data(&mut self, file: &str, bytes: &[u8]) -> Result<(), RunError> {
         let dir = self.store.dir().to_path_buf();
@@ -173,7 +177,13 @@ impl RunSink<'_> {
                     break;
                 }
                 let journaled = match effect {
-                    Effect::Record(event) => self.store.record(*event),
+                    Effect::Record(event) => {
+                        let recorded = self.store.record((*event).clone());
+                        if recorded.is_ok() {
+                            self.observer.journaled(&event);
+                        }
+                        recorded
+                    }
                     Effect::Data(file, bytes) => self.store.record(file_written(&file, &bytes)),
                     Effect::Step(p, i, n, what) => {
                         self.observer.step(&p, i, n, &what);

@@ -40,6 +40,9 @@ pub trait Observer: Send {
     fn run_dir(&mut self, _dir: &Path) {}
     /// A trial finished with this result.
     fn trial_done(&mut self, _protocol: &str, _trial: usize, _result: f64, _unit: &str) {}
+    /// A trial's event went into the journal (its result, a failed
+    /// attempt, an operator's answer), once it is there.
+    fn journaled(&mut self, _event: &crate::record::Event) {}
     /// A trial's telemetry came back from the robot.
     fn telemetry(
         &mut self,

@@ -50,14 +50,15 @@ pub struct DaemonConfig {
 }
 
 #[derive(Clone)]
-struct App {
-    shared: Shared,
-    token: Option<Arc<str>>,
-    allowed: Arc<Vec<PathBuf>>,
-    base: Arc<PathBuf>,
+pub(crate) struct App {
+    pub(crate) shared: Shared,
+    pub(crate) token: Option<Arc<str>>,
+    pub(crate) allowed: Arc<Vec<PathBuf>>,
+    pub(crate) base: Arc<PathBuf>,
+    pub(crate) runs: Arc<PathBuf>,
 }
 
-fn error(status: StatusCode, message: impl Into<String>) -> Response {
+pub(crate) fn error(status: StatusCode, message: impl Into<String>) -> Response {
     (status, Json(json!({"error": message.into()}))).into_response()
 }
 
@@ -451,6 +452,8 @@ fn accept(app: &App, body: &[u8]) -> Response {
         message: None,
         exit_code: None,
         campaign_sha256: Some(rig_campaign::record::sha256_hex(campaign.text.as_bytes())),
+        plan: jobs::plan(&campaign),
+        prompt: None,
     };
     let job = jobs::submit(&app.shared, job);
     (StatusCode::CREATED, Json(job)).into_response()
@@ -463,7 +466,7 @@ async fn list(AppState(app): AppState<App>) -> Response {
     Json(json!({"campaigns": jobs})).into_response()
 }
 
-fn find(app: &App, id: &str) -> Result<Job, Response> {
+pub(crate) fn find(app: &App, id: &str) -> Result<Job, Response> {
     app.shared
         .lock()
         .expect("daemon lock")
@@ -474,7 +477,7 @@ fn find(app: &App, id: &str) -> Result<Job, Response> {
 }
 
 /// The one answer for an id the daemon does not know, on every route.
-fn unknown_id(id: &str) -> Response {
+pub(crate) fn unknown_id(id: &str) -> Response {
     error(
         StatusCode::NOT_FOUND,
         format!("no campaign {id:?}: GET /campaigns (or rig status) lists them"),
@@ -591,7 +594,7 @@ async fn events(AppState(app): AppState<App>, UrlPath(id): UrlPath<String>) -> R
 async fn not_found() -> Response {
     error(
         StatusCode::NOT_FOUND,
-        "no such endpoint: see GET /campaigns, POST /campaigns, /campaigns/{id}[/cancel|/report|/events]",
+        "no such endpoint: see GET / (the console), GET /campaigns, POST /campaigns, /campaigns/{id}[/cancel|/report|/events|/live|/prompt], GET /files, GET /devices",
     )
 }
 
@@ -606,19 +609,30 @@ async fn health(_: HeaderMap) -> Response {
     Json(json!({"ok": true, "version": env!("CARGO_PKG_VERSION")})).into_response()
 }
 
-/// The routes over `shared`.
+/// The routes over `shared`: the API behind the token, and the console's
+/// page and script, which hold no data and are served to anyone who may
+/// reach the daemon (the page asks for the token and sends it as a header).
 fn router(app: App) -> Router {
-    Router::new()
+    let api = Router::new()
         .route("/health", get(health))
         .route("/campaigns", get(list).post(submit))
         .route("/campaigns/{id}", get(show))
         .route("/campaigns/{id}/cancel", post(cancel))
         .route("/campaigns/{id}/report", get(report))
         .route("/campaigns/{id}/events", get(events))
+        .route("/campaigns/{id}/live", get(crate::console::live))
+        .route("/campaigns/{id}/prompt", post(crate::console::answer))
+        .route("/files", get(crate::console::files))
+        .route("/devices", get(crate::console::devices))
         .fallback(not_found)
         .method_not_allowed_fallback(wrong_method)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
-        .layer(middleware::from_fn_with_state(app.clone(), auth))
+        .layer(middleware::from_fn_with_state(app.clone(), auth));
+    Router::new()
+        .route("/", get(crate::console::page))
+        .route("/console.js", get(crate::console::script))
+        .route("/console.css", get(crate::console::style))
+        .merge(api)
         .layer(middleware::from_fn_with_state(app.clone(), browser_guard))
         .layer(middleware::from_fn(errors_as_json))
         .with_state(app)
@@ -680,7 +694,12 @@ pub async fn serve(
     // (which would skip the safe shutdown below).
     let _ = writeln!(
         std::io::stdout(),
-        "rig daemon: listening on http://{address}"
+        "rig daemon: listening on http://{address}\nrig daemon: console at http://{address}/{}",
+        if config.token.is_some() {
+            " (it asks for the token)"
+        } else {
+            ""
+        }
     )
     .and_then(|()| std::io::stdout().flush());
     let _ = writeln!(
@@ -700,6 +719,7 @@ pub async fn serve(
         token: config.token.map(Into::into),
         allowed: Arc::new(allowed),
         base: Arc::new(config.base.clone()),
+        runs: Arc::new(config.runs.clone()),
     };
     jobs::schedule(&shared);
     let stopping = shared.clone();

@@ -3,6 +3,7 @@
 //! free and no earlier job waits for one of them; then it runs on its own
 //! thread, and its progress goes to whoever is watching.
 
+use rig_campaign::operator::{Desk, Terminal};
 use rig_campaign::runner::{Observer, RunError, RunOptions};
 use rig_campaign::station::{DynoLocation, RobotLocation, Station};
 use rig_campaign::store::{utc_iso, write_atomic};
@@ -10,6 +11,7 @@ use rig_campaign::{load_campaign, load_run, load_station, run_campaign};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::{BTreeMap, HashMap, HashSet};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::SystemTime;
@@ -42,6 +44,31 @@ pub struct Progress {
     pub total: usize,
     /// The step in words.
     pub what: String,
+    /// Steps of the whole campaign before this one.
+    #[serde(default)]
+    pub campaign_step: usize,
+    /// Steps in the whole campaign.
+    #[serde(default)]
+    pub campaign_steps: usize,
+    /// Wall-clock seconds since the job started (this process).
+    #[serde(default)]
+    pub elapsed_s: f64,
+    /// Seconds left, estimated from the steps done so far at their mean
+    /// pace; none before the first step is done.
+    #[serde(default)]
+    pub left_s: Option<f64>,
+}
+
+/// One protocol of a job's campaign and its steps, for campaign-wide
+/// progress.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlannedSteps {
+    /// The protocol's name.
+    pub protocol: String,
+    /// Its kind.
+    pub kind: String,
+    /// Its steps (trials or points).
+    pub steps: usize,
 }
 
 /// One submitted campaign.
@@ -81,6 +108,26 @@ pub struct Job {
     /// its job waited is refused, not run as edited.
     #[serde(default)]
     pub campaign_sha256: Option<String>,
+    /// The campaign's protocols and their steps.
+    #[serde(default)]
+    pub plan: Vec<PlannedSteps>,
+    /// The operator step waiting for an answer, if any (not kept over a
+    /// restart: the resumed trial asks again).
+    #[serde(default, skip_deserializing)]
+    pub prompt: Option<rig_campaign::operator::Prompt>,
+}
+
+/// The protocols of `campaign` and their steps.
+pub fn plan(campaign: &rig_campaign::Campaign) -> Vec<PlannedSteps> {
+    campaign
+        .protocols
+        .iter()
+        .map(|p| PlannedSteps {
+            protocol: p.name.clone(),
+            kind: p.spec.kind().to_string(),
+            steps: p.spec.steps(),
+        })
+        .collect()
 }
 
 /// The devices of `station` that `campaign` uses, which its job holds while
@@ -119,6 +166,10 @@ pub struct Inner {
     cancels: HashMap<String, watch::Sender<bool>>,
     /// Progress streams by job.
     pub streams: HashMap<String, broadcast::Sender<String>>,
+    /// What each job's console page shows beyond its state.
+    pub live: HashMap<String, crate::live::Live>,
+    /// Operator prompts waiting for an answer, by prompt id.
+    pub prompts: HashMap<u64, crate::live::OpenPrompt>,
     /// The runs directory.
     pub runs: PathBuf,
     next: u64,
@@ -154,6 +205,8 @@ impl Inner {
             busy: HashSet::new(),
             cancels: HashMap::new(),
             streams: HashMap::new(),
+            live: HashMap::new(),
+            prompts: HashMap::new(),
             runs: runs.to_path_buf(),
             next,
             shutting_down: false,
@@ -188,7 +241,26 @@ impl Inner {
         (id, seq, dir)
     }
 
-    fn stream(&mut self, id: &str) -> broadcast::Sender<String> {
+    /// The devices jobs name, each with the running job that holds it.
+    pub fn devices(&self) -> Vec<(String, Option<String>)> {
+        let mut names: Vec<&String> = self.jobs.values().flat_map(|j| &j.devices).collect();
+        names.sort();
+        names.dedup();
+        names
+            .into_iter()
+            .map(|d| {
+                let holder = self
+                    .jobs
+                    .values()
+                    .find(|j| j.state == State::Running && j.devices.contains(d))
+                    .map(|j| j.id.clone());
+                (d.clone(), holder.filter(|_| self.busy.contains(d)))
+            })
+            .collect()
+    }
+
+    /// The job's event stream.
+    pub fn stream(&mut self, id: &str) -> broadcast::Sender<String> {
         self.streams
             .entry(id.to_string())
             .or_insert_with(|| broadcast::channel(256).0)
@@ -303,41 +375,67 @@ struct Watchers {
     shared: Shared,
     id: String,
     stream: broadcast::Sender<String>,
+    plan: Vec<PlannedSteps>,
+    started: std::time::Instant,
+    /// The campaign step this process began at (a resumed job skips the
+    /// steps done before), so the pace counts only steps run here.
+    first_step: Option<usize>,
+}
+
+impl Watchers {
+    fn send(&self, event: &serde_json::Value) {
+        let _ = self.stream.send(event.to_string());
+    }
 }
 
 impl Observer for Watchers {
     fn protocol_started(&mut self, name: &str, kind: &str, steps: usize) {
-        let _ = self.stream.send(
-            json!({"event": "protocol", "protocol": name, "kind": kind, "steps": steps})
-                .to_string(),
-        );
+        self.send(&json!({"event": "protocol", "protocol": name, "kind": kind, "steps": steps}));
     }
 
     fn step(&mut self, name: &str, index: usize, total: usize, what: &str) {
+        let mut s = self.shared.lock().expect("daemon lock");
+        let Some(j) = s.jobs.get_mut(&self.id) else {
+            return;
+        };
+        let before: usize = self
+            .plan
+            .iter()
+            .take_while(|p| p.protocol != name)
+            .map(|p| p.steps)
+            .sum();
+        let campaign_steps: usize = self.plan.iter().map(|p| p.steps).sum();
+        // A step with no total is a note on the current one (a retry).
+        let campaign_step = if total == 0 {
+            j.progress
+                .as_ref()
+                .map_or(before + index, |p| p.campaign_step)
+        } else {
+            before + index
+        };
+        let first = *self.first_step.get_or_insert(campaign_step);
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let done_here = campaign_step.saturating_sub(first);
+        let left_s = (done_here > 0).then(|| {
+            elapsed / done_here as f64 * campaign_steps.saturating_sub(campaign_step) as f64
+        });
         let progress = Progress {
             protocol: name.into(),
             step: index,
             total,
             what: what.into(),
+            campaign_step,
+            campaign_steps,
+            elapsed_s: elapsed,
+            left_s,
         };
-        let _ = self
-            .stream
-            .send(json!({"event": "step", "progress": progress}).to_string());
-        if let Some(j) = self
-            .shared
-            .lock()
-            .expect("daemon lock")
-            .jobs
-            .get_mut(&self.id)
-        {
-            j.progress = Some(progress);
-        }
+        j.progress = Some(progress.clone());
+        drop(s);
+        self.send(&json!({"event": "step", "progress": progress}));
     }
 
     fn protocol_finished(&mut self, name: &str, ok: bool) {
-        let _ = self
-            .stream
-            .send(json!({"event": "protocol_finished", "protocol": name, "ok": ok}).to_string());
+        self.send(&json!({"event": "protocol_finished", "protocol": name, "ok": ok}));
     }
 
     fn run_dir(&mut self, dir: &Path) {
@@ -355,29 +453,33 @@ impl Observer for Watchers {
         layout: &rig_wire::Layout,
         samples: &[rig_wire::Sample],
     ) {
-        // Every fifth sample (30 Hz) of what a watcher plots: time, yaw, tail.
-        let series = |name: &str| -> Vec<f64> {
-            layout
-                .position(name)
-                .map(|i| {
-                    samples
-                        .iter()
-                        .step_by(5)
-                        .map(|s| (s.values[i] * 1000.0).round() / 1000.0)
-                        .collect()
-                })
-                .unwrap_or_default()
-        };
-        let time = &layout.fields[layout.time_field].name;
-        let event = json!({"event": "telemetry", "protocol": protocol, "trial": trial, "samples": samples.len(),
-                           "time_s": series(time), "yaw_deg": series("yawAngle"), "tail_deg": series("tailAngle")});
-        let _ = self.stream.send(event.to_string());
+        self.shared
+            .lock()
+            .expect("daemon lock")
+            .live
+            .entry(self.id.clone())
+            .or_default()
+            .telemetry(protocol, trial, layout, samples);
+    }
+
+    fn journaled(&mut self, event: &rig_campaign::record::Event) {
+        if let rig_campaign::record::Event::TrialDone(done) = event {
+            let events = self
+                .shared
+                .lock()
+                .expect("daemon lock")
+                .live
+                .entry(self.id.clone())
+                .or_default()
+                .trial_done(done);
+            for e in &events {
+                self.send(e);
+            }
+        }
     }
 
     fn trial_done(&mut self, protocol: &str, trial: usize, result: f64, unit: &str) {
-        let _ = self
-            .stream
-            .send(json!({"event": "trial", "protocol": protocol, "trial": trial, "result": result, "unit": unit}).to_string());
+        self.send(&json!({"event": "trial", "protocol": protocol, "trial": trial, "result": result, "unit": unit}));
     }
 }
 
@@ -417,12 +519,23 @@ fn run_job(
         Err(e) => Err((State::Failed, e)),
         Ok((campaign, station)) => {
             let runs = shared.lock().expect("daemon lock").runs.clone();
+            // A person is asked in the web console, and at the daemon's
+            // terminal when it has one; the first answer counts.
+            let mut desks: Vec<Arc<dyn Desk>> = vec![Arc::new(crate::live::JobDesk {
+                shared: shared.clone(),
+                job: job.id.clone(),
+                stream: stream.clone(),
+            })];
+            if std::io::stdin().is_terminal() {
+                desks.push(Arc::new(Terminal::shared()));
+            }
             let options = RunOptions {
                 out_root: runs,
                 seed: None,
                 resume,
                 claims: Some(rig_report::paper::PAPER.to_string()),
                 judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
+                desks: Some(desks),
                 ..RunOptions::default()
             };
             let runtime = tokio::runtime::Builder::new_current_thread()
@@ -436,6 +549,9 @@ fn run_job(
                         shared: shared.clone(),
                         id: job.id.clone(),
                         stream: stream.clone(),
+                        plan: job.plan.clone(),
+                        started: std::time::Instant::now(),
+                        first_step: None,
                     };
                     let result = runtime.block_on(run_campaign(
                         &campaign,

@@ -8,9 +8,14 @@
 //! - [`jobs`]: jobs, their persistence, device locks and the scheduler.
 //! - [`api`]: the HTTP routes, authentication, limits and JSON errors.
 //! - [`listen`]: the socket: header and idle deadlines, a connection cap.
+//! - [`live`]: what the web console shows of a running job (trial figures,
+//!   results per condition) and the desk its operator prompts go to.
+//! - [`console`]: the web console itself, embedded in the binary.
 
 pub mod api;
+pub mod console;
 pub mod jobs;
 pub mod listen;
+pub mod live;
 
 pub use api::{DaemonConfig, serve};

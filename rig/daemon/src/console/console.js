@@ -1,0 +1,411 @@
+// The rig console's script: the queue, one campaign's live view (progress,
+// each trial's figures as the daemon draws them, results per condition, the
+// report), operator prompts, submit and cancel. It talks to the daemon's
+// API with the token as an Authorization header (never a cookie), reads the
+// event stream with fetch (EventSource cannot send a header), and puts every
+// string that came from a campaign into the page as text, never as markup.
+'use strict';
+
+const rig = {
+  token: sessionStorage.getItem('rig-token') || '',
+  selected: null,
+  stream: null,
+  prompt: null,
+  promptTimer: null,
+  jobs: [],
+  errors: [],
+  answered: new Set(),
+};
+window.rigErrors = rig.errors;
+// Each trial's figures as they were shown, and when (the browser test logs
+// how long after the read-back that was).
+window.rigPlots = [];
+
+function noteError(text) {
+  rig.errors.push(String(text));
+  const box = document.getElementById('errors');
+  box.hidden = false;
+  box.textContent = rig.errors.slice(-3).join(' · ');
+}
+window.addEventListener('error', (e) => noteError(e.message || 'script error'));
+window.addEventListener('unhandledrejection', (e) => noteError(e.reason && e.reason.message ? e.reason.message : e.reason));
+document.addEventListener('securitypolicyviolation', (e) => noteError('blocked by the page policy: ' + e.violatedDirective + ' ' + e.blockedURI));
+
+function $(id) { return document.getElementById(id); }
+
+function el(tag, text, cls) {
+  const node = document.createElement(tag);
+  if (text !== undefined && text !== null) node.textContent = String(text);
+  if (cls) node.className = cls;
+  return node;
+}
+
+class ApiError extends Error {
+  constructor(status, message) { super(message); this.status = status; }
+}
+
+async function api(path, options = {}) {
+  const headers = Object.assign({}, options.headers || {});
+  if (rig.token) headers['Authorization'] = 'Bearer ' + rig.token;
+  if (options.body !== undefined) headers['Content-Type'] = 'application/json';
+  const response = await fetch(path, Object.assign({}, options, { headers }));
+  if (response.status === 401) {
+    $('token-box').hidden = false;
+    throw new ApiError(401, 'this daemon needs its token');
+  }
+  return response;
+}
+
+async function json(path, options) {
+  const response = await api(path, options);
+  const body = await response.json().catch(() => ({}));
+  if (!response.ok) throw new ApiError(response.status, body.error || response.statusText);
+  return body;
+}
+
+function duration(seconds) {
+  if (seconds === null || seconds === undefined || !isFinite(seconds)) return '–';
+  const s = Math.max(0, Math.round(seconds));
+  const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), r = s % 60;
+  if (h > 0) return h + ' h ' + String(m).padStart(2, '0') + ' min';
+  if (m > 0) return m + ' min ' + String(r).padStart(2, '0') + ' s';
+  return r + ' s';
+}
+
+function number(x) {
+  if (x === null || x === undefined || !isFinite(x)) return '–';
+  const a = Math.abs(x);
+  if (a !== 0 && (a >= 1e6 || a < 1e-3)) return x.toExponential(3);
+  return x.toPrecision(4).replace(/\.?0+$/, '');
+}
+
+// ---- the queue and devices ------------------------------------------------
+
+async function refreshQueue() {
+  let body;
+  try {
+    body = await json('/campaigns');
+    $('link').textContent = 'connected · ' + new Date().toLocaleTimeString();
+  } catch (e) {
+    $('link').textContent = e.status === 401 ? 'needs the token' : 'not connected: ' + e.message;
+    return;
+  }
+  rig.jobs = body.campaigns || [];
+  const tbody = $('queue').tBodies[0];
+  tbody.replaceChildren();
+  $('queue-empty').hidden = rig.jobs.length > 0;
+  for (const job of rig.jobs.slice().reverse()) {
+    const row = el('tr');
+    row.dataset.id = job.id;
+    if (job.id === rig.selected) row.classList.add('selected');
+    row.append(el('td', job.id), el('td', job.campaign), el('td', job.state, 'state'));
+    const p = job.progress;
+    row.append(el('td', p && p.campaign_steps ? (p.campaign_step + 1) + ' / ' + p.campaign_steps : ''));
+    row.append(el('td', job.submitted_utc));
+    const cell = el('td');
+    if (job.state === 'queued' || job.state === 'running') {
+      const b = el('button', 'Cancel…', 'danger');
+      b.dataset.cancel = job.id;
+      b.addEventListener('click', (e) => { e.stopPropagation(); askCancel(job); });
+      cell.append(b);
+    }
+    row.append(cell);
+    row.addEventListener('click', () => select(job.id));
+    tbody.append(row);
+  }
+  if (rig.selected) {
+    const job = rig.jobs.find((j) => j.id === rig.selected);
+    if (job) showJob(job);
+  }
+  try {
+    const d = await json('/devices');
+    const list = $('devices');
+    list.replaceChildren();
+    if (d.devices.length === 0) list.append(el('li', 'none in use yet', 'muted'));
+    for (const dev of d.devices) {
+      list.append(el('li', dev.device + ': ' + (dev.busy ? 'in use by ' + dev.job : 'free')));
+    }
+  } catch (e) { /* the queue line says what is wrong */ }
+}
+
+async function loadFiles() {
+  let files;
+  try { files = await json('/files'); } catch (e) { return; }
+  const campaigns = $('campaign-file');
+  campaigns.replaceChildren();
+  for (const f of files.campaigns) {
+    const o = el('option', f);
+    o.value = f;
+    campaigns.append(o);
+  }
+  const stations = $('station-file');
+  stations.replaceChildren();
+  const own = el('option', "the campaign's own (else " + files.default_station + ')');
+  own.value = '';
+  stations.append(own);
+  for (const f of files.stations) {
+    const o = el('option', f);
+    o.value = f;
+    stations.append(o);
+  }
+}
+
+async function submit(event) {
+  event.preventDefault();
+  const request = { campaign: $('campaign-file').value };
+  if ($('station-file').value) request.station = $('station-file').value;
+  $('submit-result').textContent = 'submitting…';
+  try {
+    const job = await json('/campaigns', { method: 'POST', body: JSON.stringify(request) });
+    $('submit-result').textContent = 'queued as ' + job.id + ' (' + job.state + ')';
+    await refreshQueue();
+    select(job.id);
+  } catch (e) {
+    $('submit-result').textContent = 'refused: ' + e.message;
+  }
+}
+
+function askCancel(job) {
+  const dialog = $('confirm');
+  $('confirm-text').textContent = 'Cancel campaign ' + job.id + ' (' + job.campaign + ')? ' +
+    (job.state === 'running' ? 'The robot is stopped and the brake released first; the data so far is kept.' : 'It has not started.');
+  dialog.returnValue = '';
+  dialog.onclose = async () => {
+    if (dialog.returnValue !== 'yes') return;
+    try {
+      await json('/campaigns/' + encodeURIComponent(job.id) + '/cancel', { method: 'POST' });
+    } catch (e) { noteError('cancel ' + job.id + ': ' + e.message); }
+    refreshQueue();
+  };
+  dialog.showModal();
+}
+
+// ---- one campaign -----------------------------------------------------------
+
+async function select(id) {
+  if (rig.selected === id) return;
+  rig.selected = id;
+  if (rig.stream) rig.stream.abort();
+  closePrompt();
+  $('figures').replaceChildren();
+  $('plot-title').textContent = '';
+  $('results').tBodies[0].replaceChildren();
+  $('report-box').hidden = true;
+  $('notice').textContent = '';
+  $('job-box').hidden = false;
+  for (const row of $('queue').tBodies[0].rows) row.classList.toggle('selected', row.dataset.id === id);
+  try {
+    const live = await json('/campaigns/' + encodeURIComponent(id) + '/live');
+    if (live.plot) showPlot(live.plot);
+    showResults(live.rows || []);
+    if (live.prompt) openPrompt(id, live.prompt);
+  } catch (e) { noteError(e.message); }
+  follow(id);
+}
+
+function showJob(job) {
+  $('job-id').textContent = job.id;
+  $('job-name').textContent = job.campaign;
+  $('job-state').textContent = job.state;
+  $('job-message').textContent = job.message || '';
+  $('progress-box').hidden = job.state !== 'running';
+  if (job.progress) showProgress(job.progress);
+  // A prompt posted before this page followed the stream is in the job.
+  if (job.id === rig.selected && job.state === 'running' && job.prompt &&
+      !rig.answered.has(job.prompt.id) && !(rig.prompt && rig.prompt.id === job.prompt.id)) {
+    openPrompt(job.id, job.prompt);
+  }
+  if (job.state === 'finished' && $('report-box').hidden) loadReport(job.id);
+}
+
+function showProgress(p) {
+  if (p.campaign_steps) {
+    $('progress').max = p.campaign_steps;
+    $('progress').value = p.campaign_step;
+    $('step-n').textContent = p.campaign_step + 1;
+    $('step-of').textContent = p.campaign_steps;
+  }
+  $('step-protocol').textContent = p.protocol;
+  $('step-what').textContent = p.what;
+  $('elapsed').textContent = duration(p.elapsed_s);
+  $('left').textContent = p.left_s === null || p.left_s === undefined ? 'estimated after the first step' : 'about ' + duration(p.left_s);
+}
+
+function showPlot(plot) {
+  const box = $('figures');
+  const figures = [];
+  for (const f of plot.figures) {
+    const img = el('img');
+    img.alt = f.name;
+    img.title = f.name;
+    img.src = 'data:image/svg+xml;charset=utf-8,' + encodeURIComponent(f.svg);
+    figures.push(img);
+  }
+  box.replaceChildren(...figures);
+  $('plot-title').textContent = '· ' + plot.protocol + ', trial ' + (plot.trial + 1) + ' (' + plot.samples + ' samples)';
+  box.dataset.protocol = plot.protocol;
+  box.dataset.trial = plot.trial;
+  box.dataset.readBackMs = plot.read_back_ms;
+  box.dataset.shownMs = Date.now();
+  box.dataset.count = Number(box.dataset.count || 0) + 1;
+  window.rigPlots.push({ protocol: plot.protocol, trial: plot.trial, figures: figures.length, readBackMs: plot.read_back_ms, shownMs: Number(box.dataset.shownMs) });
+}
+
+function showResults(rows) {
+  const tbody = $('results').tBodies[0];
+  tbody.replaceChildren();
+  for (const r of rows) {
+    const row = el('tr');
+    const interval = r.low === null || r.low === undefined ? 'needs two results' : number(r.low) + ' to ' + number(r.high);
+    row.append(el('td', r.protocol), el('td', r.condition), el('td', r.n), el('td', number(r.mean)), el('td', interval), el('td', r.unit));
+    tbody.append(row);
+  }
+}
+
+async function loadReport(id) {
+  try {
+    const response = await api('/campaigns/' + encodeURIComponent(id) + '/report?format=html');
+    if (!response.ok || rig.selected !== id) return;
+    const html = await response.text();
+    // A sandboxed frame with no scripts: the report is shown, never run.
+    $('report').srcdoc = html;
+    $('report-box').hidden = false;
+    $('report-box').dataset.id = id;
+  } catch (e) { noteError('report: ' + e.message); }
+}
+
+// The event stream, read with fetch so the token goes as a header.
+async function follow(id) {
+  const control = new AbortController();
+  rig.stream = control;
+  let response;
+  try {
+    response = await api('/campaigns/' + encodeURIComponent(id) + '/events', { signal: control.signal });
+  } catch (e) {
+    if (e.name !== 'AbortError') noteError('events: ' + e.message);
+    return;
+  }
+  if (!response.ok || !response.body) return;
+  const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
+  let buffer = '';
+  try {
+    for (;;) {
+      const { value, done } = await reader.read();
+      if (done) break;
+      buffer += value;
+      let end;
+      while ((end = buffer.indexOf('\n\n')) >= 0) {
+        const block = buffer.slice(0, end);
+        buffer = buffer.slice(end + 2);
+        const data = block.split('\n').filter((l) => l.startsWith('data:')).map((l) => l.slice(5).replace(/^ /, '')).join('\n');
+        if (data) handle(id, JSON.parse(data));
+      }
+    }
+  } catch (e) {
+    if (e.name !== 'AbortError') noteError('events: ' + e.message);
+  }
+}
+
+function handle(id, event) {
+  if (rig.selected !== id) return;
+  switch (event.event) {
+    case 'state': showJob(event.job); refreshQueue(); break;
+    case 'step': showProgress(event.progress); break;
+    case 'plot': showPlot(event); break;
+    case 'results': showResults(event.rows); break;
+    case 'prompt': openPrompt(id, event.prompt); break;
+    case 'prompt_closed': if (rig.prompt && rig.prompt.id === event.id) closePrompt(event); break;
+    case 'end': refreshQueue(); break;
+    default: break;
+  }
+}
+
+// ---- operator prompts -------------------------------------------------------
+
+function openPrompt(id, prompt) {
+  if (rig.answered.has(prompt.id)) return;
+  rig.prompt = Object.assign({ job: id }, prompt);
+  $('prompt-text').textContent = prompt.text;
+  $('prompt-hint').textContent = prompt.hint || '';
+  $('prompt-error').textContent = '';
+  const choices = $('prompt-choices');
+  choices.replaceChildren();
+  for (const c of prompt.choices) {
+    const b = el('button', c === 'done' ? 'Done' : c);
+    b.type = 'button';
+    b.dataset.choice = c;
+    b.addEventListener('click', () => answer(c));
+    choices.append(b);
+  }
+  const deadline = Date.now() + prompt.timeout_s * 1000;
+  const tick = () => {
+    $('prompt-timeout').textContent = 'Answer within ' + duration((deadline - Date.now()) / 1000) + ': ' + prompt.on_timeout + '.';
+  };
+  tick();
+  clearInterval(rig.promptTimer);
+  rig.promptTimer = setInterval(tick, 1000);
+  const dialog = $('prompt');
+  dialog.dataset.id = prompt.id;
+  if (!dialog.open) dialog.showModal();
+}
+
+function closePrompt(event) {
+  clearInterval(rig.promptTimer);
+  rig.prompt = null;
+  const dialog = $('prompt');
+  if (dialog.open) dialog.close();
+  if (event && event.how !== 'answered') $('notice').textContent = 'The operator step was ' + event.how + '.';
+}
+
+async function answer(choice) {
+  const p = rig.prompt;
+  if (!p) return;
+  rig.answered.add(p.id);
+  for (const b of $('prompt-choices').querySelectorAll('button')) b.disabled = true;
+  try {
+    await json('/campaigns/' + encodeURIComponent(p.job) + '/prompt', {
+      method: 'POST',
+      body: JSON.stringify({ prompt: p.id, answer: choice }),
+    });
+    // The next prompt may already be showing (the run goes on as soon as
+    // the answer is in): close only the one answered.
+    if (rig.prompt && rig.prompt.id === p.id) closePrompt();
+  } catch (e) {
+    rig.answered.delete(p.id);
+    $('prompt-error').textContent = e.message;
+    for (const b of $('prompt-choices').querySelectorAll('button')) b.disabled = false;
+  }
+}
+
+// A prompt dialog closes only by an answer: Escape does not dismiss it.
+function keepPromptOpen(event) { event.preventDefault(); }
+
+// ---- start ------------------------------------------------------------------
+
+function start() {
+  const hash = new URLSearchParams(location.hash.slice(1));
+  if (hash.get('token')) {
+    rig.token = hash.get('token');
+    sessionStorage.setItem('rig-token', rig.token);
+    history.replaceState(null, '', location.pathname);
+  }
+  $('token-form').addEventListener('submit', (e) => {
+    e.preventDefault();
+    rig.token = $('token').value;
+    sessionStorage.setItem('rig-token', rig.token);
+    $('token-box').hidden = true;
+    loadFiles();
+    refreshQueue();
+  });
+  $('submit-form').addEventListener('submit', submit);
+  $('prompt').addEventListener('cancel', keepPromptOpen);
+  $('prompt-cancel').addEventListener('click', () => {
+    const job = rig.jobs.find((j) => rig.prompt && j.id === rig.prompt.job);
+    if (job) askCancel(job);
+  });
+  loadFiles();
+  refreshQueue();
+  setInterval(refreshQueue, 2000);
+}
+
+start();
