@@ -353,6 +353,66 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+
+    // The paper's campaign end to end from the page, on the default
+    // (emulated) station, where the twin plays the operator.
+    client
+        .find(Locator::Css(
+            "#campaign-file option[value='protocols/paper.toml']",
+        ))
+        .await
+        .expect("the console offers protocols/paper.toml")
+        .click()
+        .await
+        .unwrap();
+    client
+        .find(Locator::Id("submit"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let paper_started = Instant::now();
+    let mut running_shot = false;
+    loop {
+        let v = js(
+            &client,
+            "return [document.getElementById('job-id').textContent, document.getElementById('job-state').textContent,
+                     document.getElementById('report-box').hidden, document.getElementById('figures').querySelectorAll('img').length,
+                     document.getElementById('results').tBodies[0].rows.length];",
+        )
+        .await;
+        if v[0] == "c0003"
+            && v[1] == "running"
+            && !running_shot
+            && v[3].as_u64().unwrap_or(0) > 0
+            && v[4].as_u64().unwrap_or(0) >= 2
+        {
+            shoot(&client, "laptop-paper-running").await;
+            running_shot = true;
+        }
+        if v[0] == "c0003" && v[2] == false {
+            break;
+        }
+        assert!(
+            v[1] != "failed",
+            "the paper campaign failed in the page: {v}"
+        );
+        assert!(
+            paper_started.elapsed() < GIVE_UP,
+            "the paper campaign did not finish in the page: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    shoot(&client, "laptop-paper-report").await;
+    let paper_report = js(&client, "return document.getElementById('report').srcdoc;").await;
+    assert!(
+        paper_report
+            .as_str()
+            .unwrap_or("")
+            .contains("Lab report: paper"),
+        "the paper campaign's report is shown"
+    );
     let log = client.issue_cmd(BrowserLog).await;
     client.close().await.unwrap();
 

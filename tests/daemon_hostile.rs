@@ -286,6 +286,8 @@ fn three_hundred_distinct_hostile_requests_get_4xx_and_leak_nothing() {
             ("GET", "/report"),
             ("GET", "/report?format=pdf"),
             ("GET", "/events"),
+            ("GET", "/live"),
+            ("POST", "/prompt"),
         ]
         .iter()
         .enumerate()
@@ -297,7 +299,13 @@ fn three_hundred_distinct_hostile_requests_get_4xx_and_leak_nothing() {
         }
     }
     let odd_routes = [
-        ("GET", "/"),
+        ("GET", "/index.html"),
+        ("POST", "/"),
+        ("POST", "/console.js"),
+        ("GET", "/console.js/x"),
+        ("POST", "/files"),
+        ("GET", "/files/../../etc/passwd"),
+        ("DELETE", "/devices"),
         ("GET", "/etc/passwd"),
         ("GET", "/campaigns/"),
         ("GET", "/campaigns//cancel"),
