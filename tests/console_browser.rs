@@ -151,6 +151,7 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
         eprintln!("SKIPPED: {why}");
         return;
     };
+    let _ = std::fs::remove_file(shots().join("console.log"));
     let runs = std::env::temp_dir().join(format!("rig-browser-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&runs);
     let d = daemon(&runs, &[]);
@@ -280,16 +281,17 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
     let report = js(&client, "return document.getElementById('report').srcdoc;").await;
     let errors = js(&client, "return window.rigErrors;").await;
     let plots = js(&client, "return window.rigPlots;").await;
-    // Measured, not asserted: the done-when line asks for it in the log.
+    // Measured, not asserted: the done-when line asks for it in the log,
+    // which .ci/run prints.
+    let mut log_lines = Vec::new();
     for p in plots.as_array().unwrap() {
-        eprintln!(
-            "console: {} trial {}: {} figures on the page {} ms after the daemon read its telemetry back",
+        log_lines.push(format!(
+            "console: {} trial {}: {} figures decoded in the page {} ms after the daemon read its telemetry back",
             p["protocol"].as_str().unwrap_or(""),
             p["trial"].as_u64().unwrap_or(0) + 1,
             p["figures"],
-            p["shownMs"].as_f64().unwrap_or(f64::NAN)
-                - p["readBackMs"].as_f64().unwrap_or(f64::NAN)
-        );
+            p["shownMs"].as_f64().unwrap_or(f64::NAN) - p["readBackMs"].as_f64().unwrap_or(f64::NAN)
+        ));
     }
 
     // Cancelled from the page while a prompt waits: through the dialog's
@@ -493,6 +495,14 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
         .find(|e| e["event"]["type"] == "interrupted")
         .expect("the cancelled run journals its interruption");
     assert_eq!(stop["event"]["robot_stopped"], true, "{stop}");
+    log_lines.push(format!(
+        "console: {} prompts answered in the page, every one journaled with source \"browser\"; a campaign cancelled from a prompt (robot stopped); protocols/paper.toml run from the page to its report",
+        answered.len()
+    ));
+    for line in &log_lines {
+        eprintln!("{line}");
+    }
+    std::fs::write(shots().join("console.log"), log_lines.join("\n") + "\n").unwrap();
     drop(d);
     std::fs::remove_dir_all(runs).ok();
 }

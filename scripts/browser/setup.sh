@@ -11,7 +11,9 @@ if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then
   exit 0
 fi
 sudo=$([ "$(id -u)" = 0 ] || echo sudo)
-$sudo apt-get install -y -q chromium chromium-driver >&2 || {
+# A fresh machine may have no package lists yet: fetch them and try again.
+$sudo apt-get install -y -q chromium chromium-driver >&2 ||
+  { $sudo apt-get update -q >&2 && $sudo apt-get install -y -q chromium chromium-driver >&2; } || {
   echo "browser: FAILED to install chromium and chromium-driver (apt-get)" >&2
   exit 1
 }

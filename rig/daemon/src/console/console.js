@@ -15,6 +15,7 @@ const rig = {
   jobs: [],
   errors: [],
   answered: new Set(),
+  plotGeneration: 0,
 };
 window.rigErrors = rig.errors;
 // Each trial's figures as they were shown, and when (the browser test logs
@@ -246,9 +247,16 @@ function showPlot(plot) {
   box.dataset.protocol = plot.protocol;
   box.dataset.trial = plot.trial;
   box.dataset.readBackMs = plot.read_back_ms;
-  box.dataset.shownMs = Date.now();
-  box.dataset.count = Number(box.dataset.count || 0) + 1;
-  window.rigPlots.push({ protocol: plot.protocol, trial: plot.trial, figures: figures.length, readBackMs: plot.read_back_ms, shownMs: Number(box.dataset.shownMs) });
+  // Shown means decoded and ready to paint, not only put in the page.
+  // A plot replaced by the next trial's before it decoded is no error.
+  const generation = ++rig.plotGeneration;
+  const failed = () => { if (generation === rig.plotGeneration) noteError('a figure of ' + plot.protocol + ' trial ' + (plot.trial + 1) + ' could not be drawn'); };
+  Promise.all(figures.map((img) => img.decode().catch(failed))).then(() => {
+    const shown = Date.now();
+    box.dataset.shownMs = shown;
+    box.dataset.count = Number(box.dataset.count || 0) + 1;
+    window.rigPlots.push({ protocol: plot.protocol, trial: plot.trial, figures: figures.length, readBackMs: plot.read_back_ms, shownMs: shown });
+  });
 }
 
 function showResults(rows) {
