@@ -323,6 +323,30 @@ pub fn watch(args: OneJobArgs) -> Result<ExitCode> {
                     );
                 }
             }
+            Some("prompt") => say!(
+                "  operator: {} [{}] (answer in the console at {}/, or at the daemon's terminal)",
+                event["prompt"]["text"].as_str().unwrap_or(""),
+                event["prompt"]["choices"]
+                    .as_array()
+                    .map(|c| c
+                        .iter()
+                        .filter_map(Value::as_str)
+                        .collect::<Vec<_>>()
+                        .join("/"))
+                    .unwrap_or_default(),
+                args.client.daemon.trim_end_matches('/')
+            ),
+            Some("prompt_closed") => say!(
+                "  operator: {}{}",
+                event["how"].as_str().unwrap_or(""),
+                event["answer"]
+                    .as_str()
+                    .map(|a| format!(
+                        " {a} (from the {})",
+                        event["source"].as_str().unwrap_or("?")
+                    ))
+                    .unwrap_or_default()
+            ),
             Some("end") => break,
             _ => {}
         }

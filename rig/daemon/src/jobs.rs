@@ -460,6 +460,23 @@ impl Observer for Watchers {
             .entry(self.id.clone())
             .or_default()
             .telemetry(protocol, trial, layout, samples);
+        // For `rig watch` and scripts: every fifth sample (30 Hz) of time,
+        // yaw and tail; the console's figures follow as `plot`.
+        let series = |name: &str| -> Vec<f64> {
+            layout
+                .position(name)
+                .map(|i| {
+                    samples
+                        .iter()
+                        .step_by(5)
+                        .map(|s| (s.values[i] * 1000.0).round() / 1000.0)
+                        .collect()
+                })
+                .unwrap_or_default()
+        };
+        let time = &layout.fields[layout.time_field].name;
+        self.send(&json!({"event": "telemetry", "protocol": protocol, "trial": trial, "samples": samples.len(),
+                          "time_s": series(time), "yaw_deg": series("yawAngle"), "tail_deg": series("tailAngle")}));
     }
 
     fn journaled(&mut self, event: &rig_campaign::record::Event) {
