@@ -81,7 +81,138 @@ fn the_file_list_offers_campaigns_and_stations_inside_allow_and_not_the_runs() {
             .collect()
     };
     assert_eq!(names("campaigns"), ["tests/console/console.toml"]);
-    assert_eq!(names("stations"), ["tests/console/person.toml"]);
+    assert_eq!(
+        names("stations"),
+        [
+            "tests/console/person-hurried.toml",
+            "tests/console/person.toml"
+        ]
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// What an allowed folder may hold that no listing may hang on, read whole
+/// or walk forever: a pipe, a link to an endless device, links to folders
+/// above (a loop), a link to a file outside.
+#[test]
+fn the_file_list_skips_pipes_devices_loops_and_links_outside() {
+    use std::os::unix::fs::symlink;
+    let dir = scratch("console-files-hostile");
+    let allowed = dir.join("allowed");
+    std::fs::create_dir_all(allowed.join("deep/er/still/more")).unwrap();
+    std::fs::write(
+        allowed.join("good.toml"),
+        "name = \"good\"\n[[protocol]]\nkind = \"free-fall\"\n",
+    )
+    .unwrap();
+    std::fs::write(
+        allowed.join("deep/er/still/more/too-deep.toml"),
+        "[[protocol]]\n",
+    )
+    .unwrap();
+    let fifo = allowed.join("stuck.toml");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    symlink("/dev/zero", allowed.join("zero.toml")).unwrap();
+    for i in 0..40 {
+        symlink(&allowed, allowed.join(format!("loop{i}"))).unwrap();
+    }
+    std::fs::write(dir.join("outside.toml"), "[[protocol]]\n").unwrap();
+    symlink(dir.join("outside.toml"), allowed.join("outside-link.toml")).unwrap();
+    let d = daemon(&dir.join("runs"), &["--allow", allowed.to_str().unwrap()]);
+    let (status, files) = get(&format!("{}/files", d.url));
+    assert_eq!(status, 200, "{files}");
+    let shown = allowed.canonicalize().unwrap().join("good.toml");
+    assert_eq!(
+        files["campaigns"],
+        json!([shown.to_str().unwrap()]),
+        "{files}"
+    );
+    assert_eq!(files["stations"], json!([]));
+    // The daemon still answers, and stops when told (no thread stuck on
+    // the pipe holds it).
+    assert_eq!(get(&format!("{}/health", d.url)).0, 200);
+    let mut d = d;
+    let pid = d.child.id().to_string();
+    std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap();
+    let mut stopped = false;
+    wait_for("the daemon to stop", Duration::from_secs(20), || {
+        stopped = d.child.try_wait().unwrap().is_some();
+        stopped
+    });
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A prompt nobody answers: the trial fails at its timeout, the robot is
+/// stopped, the journal says no answer came, and the report of the failed
+/// run can be read.
+#[test]
+fn an_unanswered_prompt_fails_the_run_at_its_timeout_with_its_report() {
+    let dir = scratch("console-timeout");
+    let d = daemon(&dir.join("runs"), &[]);
+    let (status, job) = post(
+        &format!("{}/campaigns", d.url),
+        json!({"campaign": "tests/console/console.toml", "station": "tests/console/person-hurried.toml"}),
+    );
+    assert_eq!(status, 201, "{job}");
+    let job_url = format!("{}/campaigns/{}", d.url, job["id"].as_str().unwrap());
+    let mut last = Value::Null;
+    wait_for("the run to fail", Duration::from_secs(30), || {
+        last = get(&job_url).1;
+        last["state"] == "failed"
+    });
+    let message = last["message"].as_str().unwrap();
+    assert!(message.contains("no answer in 1 s"), "{message}");
+    assert!(last["prompt"].is_null(), "{last}");
+    let run = PathBuf::from(last["run_dir"].as_str().unwrap());
+    let journal = std::fs::read_to_string(run.join("journal.jsonl")).unwrap();
+    let events: Vec<Value> = journal
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap()["event"].clone())
+        .collect();
+    let asked = events
+        .iter()
+        .find(|e| e["type"] == "operator_answered")
+        .expect("the unanswered prompt is journaled");
+    assert_eq!(asked["answer"], Value::Null);
+    assert_eq!(asked["source"], "none: timed out");
+    assert!(events.iter().any(|e| e["type"] == "run_failed"));
+    let mut r = agent().get(&format!("{job_url}/report")).call().unwrap();
+    assert_eq!(r.status().as_u16(), 200);
+    assert!(r.body_mut().read_to_string().unwrap().contains("free-fall"));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_prompt_answer_that_never_arrives_is_cut_off_and_an_https_origin_of_the_same_host_is_the_page_s_own()
+ {
+    let dir = scratch("console-slow-answer");
+    let d = daemon(&dir.join("runs"), &[]);
+    let address = d.url.trim_start_matches("http://").to_string();
+    let (status, body) = send_raw(
+        &address,
+        format!("POST /campaigns/c0001/prompt HTTP/1.1\r\nHost: {address}\r\nContent-Type: application/json\r\nContent-Length: 100\r\n\r\n{{").as_bytes(),
+    );
+    assert_eq!(status, 408, "{body}");
+    // Behind a proxy that adds TLS the page's origin is https://host.
+    let (status, body) = send_raw(
+        &address,
+        format!("POST /campaigns/c0999/prompt HTTP/1.1\r\nHost: {address}\r\nOrigin: https://{address}\r\nContent-Type: application/json\r\nContent-Length: 28\r\nConnection: close\r\n\r\n{{\"prompt\": 1, \"answer\": \"x\"}}").as_bytes(),
+    );
+    assert_eq!(status, 404, "{body}");
+    let (status, body) = send_raw(
+        &address,
+        format!("POST /campaigns/c0999/prompt HTTP/1.1\r\nHost: {address}\r\nOrigin: https://evil.example\r\nContent-Type: application/json\r\nContent-Length: 28\r\nConnection: close\r\n\r\n{{\"prompt\": 1, \"answer\": \"x\"}}").as_bytes(),
+    );
+    assert_eq!(status, 403, "{body}");
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -18,7 +18,7 @@ use std::io::{BufRead, Write};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex, OnceLock};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// The one answer an instruction takes.
 pub const DONE: &str = "done";
@@ -36,6 +36,9 @@ pub struct Prompt {
     pub choices: Vec<String>,
     /// Seconds it waits for an answer.
     pub timeout_s: f64,
+    /// When it stops waiting, milliseconds since the Unix epoch (a page
+    /// opened mid-prompt counts down from this, not from its own start).
+    pub deadline_unix_ms: u64,
     /// What happens when no answer comes in time.
     pub on_timeout: String,
     /// What the twin did, when a person rehearses on the emulated station.
@@ -72,12 +75,31 @@ pub trait Desk: Send + Sync + std::fmt::Debug {
     fn close(&self, prompt: u64, how: &Closed);
 }
 
-static NEXT_PROMPT: AtomicU64 = AtomicU64::new(1);
+/// The next prompt's number. Numbers start from the wall clock (in
+/// microseconds) so that a restarted process never reuses one a page or a
+/// script still holds: a stale answer can only be refused, never taken for
+/// a new prompt's.
+fn next_prompt_id() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    static START: OnceLock<()> = OnceLock::new();
+    START.get_or_init(|| {
+        let now = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(1, |d| d.as_micros() as u64);
+        // Below 2^53, so a page's JavaScript number holds it exactly.
+        NEXT.store(now % (1 << 53), Ordering::Relaxed);
+    });
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
 
-/// Tells every desk a prompt is over, even when the trial waiting on it is
-/// dropped (a cancel), so no desk keeps showing a question nobody waits for.
+/// Tells every desk a prompt is over and keeps its record for the journal,
+/// even when the trial waiting on it is dropped (a cancel): no desk keeps
+/// showing a question nobody waits for, and a withdrawn prompt is journaled
+/// as one with no answer.
 struct Closer<'a> {
     desks: &'a [Arc<dyn Desk>],
+    answers: &'a mut Vec<OperatorAnswered>,
+    record: OperatorAnswered,
     id: u64,
     how: Closed,
 }
@@ -87,6 +109,17 @@ impl Drop for Closer<'_> {
         for desk in self.desks {
             desk.close(self.id, &self.how);
         }
+        let mut record = self.record.clone();
+        match &self.how {
+            Closed::Answered(a) => {
+                record.answer = Some(a.choice.clone());
+                record.source = Some(a.source.clone());
+            }
+            Closed::TimedOut => record.source = Some("none: timed out".into()),
+            Closed::Withdrawn => record.source = Some("none: withdrawn (the run stopped)".into()),
+        }
+        record.closed_utc = utc_iso(SystemTime::now());
+        self.answers.push(record);
     }
 }
 
@@ -140,18 +173,22 @@ impl Person {
         hint: Option<String>,
     ) -> std::io::Result<String> {
         let timeout = self.timeout;
+        let now = SystemTime::now();
         let prompt = Prompt {
-            id: NEXT_PROMPT.fetch_add(1, Ordering::Relaxed),
+            id: next_prompt_id(),
             kind,
             text: text.to_string(),
             choices: choices.iter().map(|c| c.to_string()).collect(),
             timeout_s: timeout.as_secs_f64(),
+            deadline_unix_ms: (now + timeout)
+                .duration_since(UNIX_EPOCH)
+                .map_or(0, |d| d.as_millis() as u64),
             on_timeout: format!(
                 "with no answer in {}, the robot is stopped and the run stops here; its data so far is kept, and rig run --resume on its run folder goes on from this trial",
                 human(timeout)
             ),
             hint,
-            asked_utc: utc_iso(SystemTime::now()),
+            asked_utc: utc_iso(now),
         };
         if self.desks.is_empty() {
             return Err(std::io::Error::other(
@@ -165,6 +202,18 @@ impl Person {
         drop(reply);
         let mut closer = Closer {
             desks: &self.desks,
+            answers: &mut self.answers,
+            record: OperatorAnswered {
+                protocol: String::new(),
+                trial: 0,
+                attempt: 0,
+                prompt: prompt.text.clone(),
+                choices: prompt.choices.clone(),
+                answer: None,
+                source: None,
+                asked_utc: prompt.asked_utc.clone(),
+                closed_utc: String::new(),
+            },
             id: prompt.id,
             how: Closed::Withdrawn,
         };
@@ -176,27 +225,23 @@ impl Person {
                 match answers.recv_timeout(left) {
                     Ok(a) if allowed.contains(&a.choice) => return Ok(a),
                     Ok(_) => continue,
+                    // An answer sent at the very deadline still counts,
+                    // since its desk told its sender it was taken.
+                    Err(RecvTimeoutError::Timeout) => {
+                        return answers
+                            .try_recv()
+                            .ok()
+                            .filter(|a| allowed.contains(&a.choice))
+                            .ok_or(RecvTimeoutError::Timeout);
+                    }
                     Err(e) => return Err(e),
                 }
             }
         })
         .await
         .map_err(|e| std::io::Error::other(format!("waiting for the operator: {e}")))?;
-        let mut record = OperatorAnswered {
-            protocol: String::new(),
-            trial: 0,
-            attempt: 0,
-            prompt: prompt.text.clone(),
-            choices: prompt.choices.clone(),
-            answer: None,
-            source: None,
-            asked_utc: prompt.asked_utc.clone(),
-            closed_utc: String::new(),
-        };
-        let outcome = match waited {
+        match waited {
             Ok(answer) => {
-                record.answer = Some(answer.choice.clone());
-                record.source = Some(answer.source.clone());
                 closer.how = Closed::Answered(answer.clone());
                 Ok(answer.choice)
             }
@@ -211,11 +256,7 @@ impl Person {
                 std::io::ErrorKind::UnexpectedEof,
                 "every place the operator could answer has closed (an operator-driven station needs a terminal or the daemon's console)",
             )),
-        };
-        drop(closer);
-        record.closed_utc = utc_iso(SystemTime::now());
-        self.answers.push(record);
-        outcome
+        }
     }
 }
 
@@ -436,6 +477,40 @@ mod tests {
         let log = person.take_answers();
         assert_eq!(log[0].answer, None);
         assert_eq!(log[0].choices, vec![DONE.to_string()]);
+    }
+
+    #[test]
+    fn a_prompt_dropped_mid_wait_is_withdrawn_at_every_desk_and_journaled_unanswered() {
+        let silent = Arc::new(Scripted::default());
+        let mut person = Person::new(vec![silent.clone()], Duration::from_secs(30));
+        rt().block_on(async {
+            // The run is cancelled while the person reads the prompt.
+            let asked = person.instruct("Hold the robot up");
+            tokio::select! {
+                biased;
+                _ = asked => panic!("nobody answered"),
+                _ = tokio::task::yield_now() => {}
+            }
+        });
+        assert!(matches!(
+            &silent.closed.lock().unwrap()[..],
+            [(_, Closed::Withdrawn)]
+        ));
+        assert!(
+            silent.held.lock().unwrap().is_empty(),
+            "its reply is dropped"
+        );
+        let log = person.take_answers();
+        assert_eq!(log.len(), 1);
+        assert_eq!(log[0].answer, None);
+        assert!(log[0].source.as_deref().unwrap().contains("withdrawn"));
+    }
+
+    #[test]
+    fn prompt_numbers_never_repeat_and_fit_a_javascript_number() {
+        let a = next_prompt_id();
+        let b = next_prompt_id();
+        assert!(b > a && b < (1 << 53));
     }
 
     #[test]

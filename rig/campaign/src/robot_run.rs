@@ -196,16 +196,25 @@ fn readback_stats(robot: &TrialRobot) -> Option<ReadbackStats> {
 }
 
 /// Which attempt at which trial, for [`Context::attempt_failed`].
-/// Journal what a person was asked during an attempt, and their answers,
-/// before the attempt's own outcome.
-fn journal_answers(
+/// Journal what a person was asked during an attempt (protocol, trial,
+/// attempt), and their answers, before the attempt's own outcome. After an
+/// attempt that did not end well (a failure, a cancel) the robot is sent
+/// its stop first: nothing is written while it may still run.
+async fn journal_answers(
     sink: &mut dyn TrialSink,
-    protocol: &str,
-    trial: usize,
-    attempt: u32,
+    robot: &mut TrialRobot,
+    (protocol, trial, attempt): (&str, usize, u32),
     hands: &mut crate::trials::Hands,
+    ended_well: bool,
 ) -> Result<(), RunError> {
-    for mut answered in hands.take_answers() {
+    let answers = hands.take_answers();
+    if answers.is_empty() {
+        return Ok(());
+    }
+    if !ended_well {
+        let _ = robot.robot.stop().await;
+    }
+    for mut answered in answers {
         answered.protocol = protocol.to_string();
         answered.trial = trial;
         answered.attempt = attempt;
@@ -315,7 +324,14 @@ async fn battery_trial(
             _ = cancelled(&mut cancel) => None,
             r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
         };
-        journal_answers(sink, &battery.name, trial.index, attempt, &mut hands)?;
+        journal_answers(
+            sink,
+            &mut robot,
+            (&battery.name, trial.index, attempt),
+            &mut hands,
+            matches!(outcome, Some(Ok(_))),
+        )
+        .await?;
         match outcome {
             None => {
                 let during = format!("{} {what}", battery.name);
@@ -505,7 +521,14 @@ async fn slope_bisection(
             _ = cancelled(&mut cancel) => None,
             r = slope_trial(&mut robot.robot, &mut hands, slope, leg_hz) => Some(r),
         };
-        journal_answers(sink, &slope.name, index, attempt, &mut hands)?;
+        journal_answers(
+            sink,
+            &mut robot,
+            (&slope.name, index, attempt),
+            &mut hands,
+            matches!(outcome, Some(Ok(_))),
+        )
+        .await?;
         match outcome {
             None => {
                 let during = format!("{} {what}", slope.name);

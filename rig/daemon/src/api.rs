@@ -138,8 +138,14 @@ async fn browser_guard(AppState(app): AppState<App>, request: Request, next: Nex
             .map(|v| v.to_str().unwrap_or("(not text)").to_string())
     };
     if let Some(origin) = text(header::ORIGIN) {
-        let own = text(header::HOST).map(|h| format!("http://{h}"));
-        if Some(&origin) != own.as_ref() {
+        // The page's own origin, over plain HTTP or through a proxy that
+        // adds TLS in front of the daemon.
+        let host = text(header::HOST).unwrap_or_default();
+        let own = origin
+            .strip_prefix("http://")
+            .or_else(|| origin.strip_prefix("https://"))
+            .is_some_and(|h| !host.is_empty() && h == host);
+        if !own {
             return error(
                 StatusCode::FORBIDDEN,
                 format!(
@@ -216,7 +222,7 @@ struct Submit {
 impl App {
     /// `path` resolved (symlinks too) and checked to be inside an allowed
     /// directory; the message never quotes the file.
-    fn confine(&self, path: &Path) -> Result<PathBuf, (StatusCode, String)> {
+    pub(crate) fn confine(&self, path: &Path) -> Result<PathBuf, (StatusCode, String)> {
         let joined = if path.is_absolute() {
             path.to_path_buf()
         } else {
@@ -328,27 +334,31 @@ impl App {
     }
 }
 
+/// A request's body, whole, of at most `limit` bytes, and within its
+/// deadline: a client that announces a body and sends it a byte at a time
+/// is cut off.
+pub(crate) async fn body_of(request: Request, limit: usize) -> Result<axum::body::Bytes, Response> {
+    let read = axum::body::to_bytes(request.into_body(), limit);
+    match tokio::time::timeout(BODY_TIMEOUT, read).await {
+        Ok(Ok(b)) => Ok(b),
+        Ok(Err(e)) => Err(error(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!("request body: {e} (at most {limit} bytes)"),
+        )),
+        Err(_) => Err(error(
+            StatusCode::REQUEST_TIMEOUT,
+            format!(
+                "request body: not all there within {} s",
+                BODY_TIMEOUT.as_secs()
+            ),
+        )),
+    }
+}
+
 async fn submit(AppState(app): AppState<App>, request: Request) -> Response {
-    // The body must arrive whole, and within its deadline: a client that
-    // announces a body and sends it a byte at a time is cut off.
-    let read = axum::body::to_bytes(request.into_body(), BODY_LIMIT);
-    let body = match tokio::time::timeout(BODY_TIMEOUT, read).await {
-        Ok(Ok(b)) => b,
-        Ok(Err(e)) => {
-            return error(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                format!("request body: {e} (at most {BODY_LIMIT} bytes)"),
-            );
-        }
-        Err(_) => {
-            return error(
-                StatusCode::REQUEST_TIMEOUT,
-                format!(
-                    "request body: not all there within {} s",
-                    BODY_TIMEOUT.as_secs()
-                ),
-            );
-        }
+    let body = match body_of(request, BODY_LIMIT).await {
+        Ok(b) => b,
+        Err(r) => return r,
     };
     // Parsing and checking files is work for a blocking thread: a big
     // submission must not stall the routes that answer everyone else.
@@ -530,14 +540,31 @@ async fn report(
             );
         }
     };
+    // A failed or cancelled run has a report too, which says in its first
+    // lines that the run is incomplete.
+    let ended = matches!(
+        job.state,
+        State::Finished | State::Failed | State::Cancelled
+    );
     match job
         .run_dir
         .map(|d| d.join(file))
         .and_then(|p| std::fs::read_to_string(p).ok())
     {
-        Some(text) if job.state == State::Finished => {
-            ([(header::CONTENT_TYPE, kind)], text).into_response()
-        }
+        Some(text) if ended => (
+            [
+                (header::CONTENT_TYPE, kind),
+                // A report is a document: it runs nothing and loads nothing
+                // from elsewhere, and no other site's page frames it.
+                (
+                    header::CONTENT_SECURITY_POLICY,
+                    "default-src 'none'; style-src 'unsafe-inline'; img-src data:; frame-ancestors 'none'",
+                ),
+                (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+            ],
+            text,
+        )
+            .into_response(),
         _ => error(
             StatusCode::NOT_FOUND,
             format!("campaign {id} has no report yet (it is {:?})", job.state).to_lowercase(),

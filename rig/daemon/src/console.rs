@@ -13,7 +13,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 const PAGE: &str = include_str!("console/index.html");
 const SCRIPT: &str = include_str!("console/console.js");
@@ -53,9 +53,10 @@ pub(crate) async fn style() -> Response {
     asset("text/css; charset=utf-8", STYLE)
 }
 
-/// Folders looked into for campaign and station files, and how many files
-/// at most: a listing must stay quick whatever `--allow` names.
+/// How far the file list looks: folders deep, folders read and files
+/// looked at, at most; a listing must stay quick whatever `--allow` names.
 const FILE_DEPTH: usize = 3;
+const MAX_FOLDERS: usize = 200;
 const MAX_FILES: usize = 500;
 
 /// `GET /files`: the campaign and station files inside the allowed folders
@@ -75,41 +76,59 @@ pub(crate) async fn files(AppState(app): AppState<App>) -> Response {
 fn list_files(app: &App) -> serde_json::Value {
     let mut campaigns = Vec::new();
     let mut stations = Vec::new();
-    let mut seen = 0;
-    for root in app.allowed.iter() {
+    let (mut folders, mut files) = (0, 0);
+    let mut truncated = false;
+    'walk: for root in app.allowed.iter() {
         if root.starts_with(app.runs.as_ref()) {
             continue;
         }
         let mut stack = vec![(root.clone(), 0)];
         while let Some((dir, depth)) = stack.pop() {
+            folders += 1;
+            if folders > MAX_FOLDERS {
+                truncated = true;
+                break 'walk;
+            }
             let Ok(entries) = std::fs::read_dir(&dir) else {
                 continue;
             };
-            let mut entries: Vec<PathBuf> =
-                entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
-            entries.sort();
-            for path in entries {
-                let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            let mut entries: Vec<std::fs::DirEntry> = entries.filter_map(Result::ok).collect();
+            entries.sort_by_key(|e| e.file_name());
+            for entry in entries {
+                let path = entry.path();
+                let name = entry.file_name();
+                let name = name.to_str().unwrap_or("");
                 if name.starts_with('.') || name == "target" || path.starts_with(app.runs.as_ref())
                 {
                     continue;
                 }
-                if path.is_dir() {
+                // The entry itself, not what a link points at: a link to a
+                // folder is not walked (no loops), a link to a file is
+                // offered only if it resolves inside an allowed folder.
+                let Ok(kind) = entry.file_type() else {
+                    continue;
+                };
+                if kind.is_dir() {
                     if depth + 1 < FILE_DEPTH {
                         stack.push((path, depth + 1));
                     }
                     continue;
                 }
-                if path.extension().is_none_or(|e| e != "toml") {
+                if !name.ends_with(".toml") {
                     continue;
                 }
-                seen += 1;
-                if seen > MAX_FILES {
-                    break;
+                files += 1;
+                if files > MAX_FILES {
+                    truncated = true;
+                    break 'walk;
                 }
+                let Ok(real) = app.confine(&path) else {
+                    continue;
+                };
                 // A look at the tables is enough to offer the file; the
-                // submission checks it in full.
-                let Ok(text) = std::fs::read_to_string(&path) else {
+                // submission checks it in full. Read as every fixture is:
+                // a regular file only, and capped.
+                let Ok(text) = rig_campaign::fixtures::read(&real) else {
                     continue;
                 };
                 let shown = shown_path(app, &path);
@@ -127,7 +146,7 @@ fn list_files(app: &App) -> serde_json::Value {
         "campaigns": campaigns,
         "stations": stations,
         "default_station": rig_campaign::station::DEFAULT_STATION,
-        "truncated": seen > MAX_FILES,
+        "truncated": truncated,
     })
 }
 
@@ -189,14 +208,9 @@ pub(crate) async fn answer(
     } else {
         "http client"
     };
-    let body = match axum::body::to_bytes(request.into_body(), 4096).await {
+    let body = match crate::api::body_of(request, 4096).await {
         Ok(b) => b,
-        Err(e) => {
-            return error(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                format!("request body: {e} (at most 4096 bytes)"),
-            );
-        }
+        Err(r) => return r,
     };
     let reply: Reply = match serde_json::from_slice(&body) {
         Ok(r) => r,
@@ -246,8 +260,14 @@ pub(crate) async fn answer(
         source: source.into(),
     });
     // The waiting trial takes it (or has just timed out, which its close
-    // will say); either way this prompt is not answered twice.
+    // will say); either way this prompt is not answered twice, and the job
+    // no longer shows it as waiting.
     s.prompts.remove(&reply.prompt);
+    if let Some(j) = s.jobs.get_mut(&id)
+        && j.prompt.as_ref().is_some_and(|p| p.id == reply.prompt)
+    {
+        j.prompt = None;
+    }
     drop(s);
     match sent {
         Ok(()) => Json(

@@ -259,6 +259,28 @@ impl Inner {
             .collect()
     }
 
+    /// Keep what the console shows live only for the jobs a page is likely
+    /// to open: telemetry not yet drawn goes with its job's end, and the
+    /// figures and results of all but the latest ended jobs are let go.
+    fn forget_live_of_ended(&mut self) {
+        const KEEP: usize = 16;
+        let mut ended: Vec<(u64, String)> = self
+            .jobs
+            .values()
+            .filter(|j| j.state != State::Queued && j.state != State::Running)
+            .map(|j| (j.seq, j.id.clone()))
+            .collect();
+        ended.sort();
+        for (_, id) in ended.iter().rev().skip(KEEP) {
+            self.live.remove(id);
+        }
+        for (id, live) in self.live.iter_mut() {
+            if self.jobs.get(id).is_none_or(|j| j.state != State::Running) {
+                live.forget_pending();
+            }
+        }
+    }
+
     /// The job's event stream.
     pub fn stream(&mut self, id: &str) -> broadcast::Sender<String> {
         self.streams
@@ -358,6 +380,9 @@ pub fn schedule(shared: &Shared) {
         s.cancels.insert(job.id.clone(), tx);
         if let Some(j) = s.jobs.get_mut(&job.id) {
             j.state = State::Running;
+            // What it said while it waited ("resuming from its journal")
+            // is over once it runs.
+            j.message = None;
             j.started_utc
                 .get_or_insert_with(|| utc_iso(SystemTime::now()));
         }
@@ -636,6 +661,7 @@ fn run_job(
         }
         Err((state, message)) => s.set_state(&job.id, state, Some(message)),
     }
+    s.forget_live_of_ended();
     let _ = stream.send(json!({"event": "end"}).to_string());
     drop(s);
     schedule(&shared);

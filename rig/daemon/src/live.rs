@@ -71,7 +71,11 @@ pub fn unix_ms() -> u64 {
 
 impl Live {
     /// A trial's telemetry came back: it is drawn when its result is in
-    /// (the heading figure needs the commanded turn).
+    /// (the heading figure needs the commanded turn). `read_back_ms` is when
+    /// the daemon learnt of it: at the read-back itself when trials run one
+    /// at a time, as with a person at the bench; when an emulated station
+    /// runs trials side by side, when the trial's results are committed in
+    /// order.
     pub fn telemetry(&mut self, protocol: &str, trial: usize, layout: &Layout, samples: &[Sample]) {
         self.pending = Some(Pending {
             protocol: protocol.to_string(),
@@ -80,6 +84,11 @@ impl Live {
             samples: samples.to_vec(),
             read_back_ms: unix_ms(),
         });
+    }
+
+    /// Drop telemetry that will not be drawn (its job has ended).
+    pub fn forget_pending(&mut self) {
+        self.pending = None;
     }
 
     /// A trial's result was journaled: it joins its condition, and its

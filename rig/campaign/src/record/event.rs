@@ -396,8 +396,9 @@ pub struct OperatorAnswered {
     pub choices: Vec<String>,
     /// The answer given; none when nobody answered in time.
     pub answer: Option<String>,
-    /// Where the answer came from (`browser`, `terminal`, `http client`),
-    /// with the client's address where there is one.
+    /// Where the answer came from (`browser`, `terminal`, `http client`);
+    /// for a prompt with no answer, why (`none: timed out`, `none:
+    /// withdrawn (the run stopped)`).
     pub source: Option<String>,
     /// When the prompt was shown (UTC).
     pub asked_utc: String,

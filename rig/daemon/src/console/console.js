@@ -16,6 +16,8 @@ const rig = {
   errors: [],
   answered: new Set(),
   plotGeneration: 0,
+  promptCheck: null,
+  reportAsked: new Set(),
 };
 window.rigErrors = rig.errors;
 // Each trial's figures as they were shown, and when (the browser test logs
@@ -77,7 +79,8 @@ function number(x) {
   if (x === null || x === undefined || !isFinite(x)) return '–';
   const a = Math.abs(x);
   if (a !== 0 && (a >= 1e6 || a < 1e-3)) return x.toExponential(3);
-  return x.toPrecision(4).replace(/\.?0+$/, '');
+  // Four significant figures; trailing zeros after the point dropped only.
+  return String(Number(x.toPrecision(4)));
 }
 
 // ---- the queue and devices ------------------------------------------------
@@ -117,6 +120,12 @@ async function refreshQueue() {
   if (rig.selected) {
     const job = rig.jobs.find((j) => j.id === rig.selected);
     if (job) showJob(job);
+  }
+  // A prompt waiting in a campaign this page is not looking at: go to it,
+  // so that every operator step is shown whatever the page was showing.
+  if (!rig.prompt) {
+    const asking = rig.jobs.find((j) => j.state === 'running' && j.prompt && !rig.answered.has(j.prompt.id));
+    if (asking && asking.id !== rig.selected) select(asking.id);
   }
   try {
     const d = await json('/devices');
@@ -192,6 +201,7 @@ async function select(id) {
   $('plot-title').textContent = '';
   $('results').tBodies[0].replaceChildren();
   $('report-box').hidden = true;
+  rig.reportAsked.delete(id);
   $('notice').textContent = '';
   $('job-box').hidden = false;
   for (const row of $('queue').tBodies[0].rows) row.classList.toggle('selected', row.dataset.id === id);
@@ -216,7 +226,15 @@ function showJob(job) {
       !rig.answered.has(job.prompt.id) && !(rig.prompt && rig.prompt.id === job.prompt.id)) {
     openPrompt(job.id, job.prompt);
   }
-  if (job.state === 'finished' && $('report-box').hidden) loadReport(job.id);
+  // The dialog shows a prompt the job no longer has (a close this page
+  // missed): look again shortly, as the job seen here may predate it.
+  if (rig.prompt && rig.prompt.job === job.id && !(job.prompt && job.prompt.id === rig.prompt.id)) {
+    checkPromptSoon(job.id);
+  }
+  if (['finished', 'failed', 'cancelled'].includes(job.state) && $('report-box').hidden && !rig.reportAsked.has(job.id)) {
+    rig.reportAsked.add(job.id);
+    loadReport(job.id);
+  }
 }
 
 function showProgress(p) {
@@ -283,17 +301,25 @@ async function loadReport(id) {
 }
 
 // The event stream, read with fetch so the token goes as a header.
-async function follow(id) {
+async function follow(id, backoff = 500) {
   const control = new AbortController();
   rig.stream = control;
+  let ended = false;
   let response;
   try {
     response = await api('/campaigns/' + encodeURIComponent(id) + '/events', { signal: control.signal });
   } catch (e) {
-    if (e.name !== 'AbortError') noteError('events: ' + e.message);
+    // Not reachable just now (a restart, the network): try again.
+    if (e.name !== 'AbortError' && e.status !== 401 && rig.selected === id && rig.stream === control) {
+      $('link').textContent = 'reconnecting…';
+      setTimeout(() => { if (rig.selected === id && rig.stream === control) follow(id, Math.min(backoff * 2, 10000)); }, backoff);
+    }
     return;
   }
-  if (!response.ok || !response.body) return;
+  if (!response.ok || !response.body) {
+    if (response.status >= 500 && rig.selected === id) setTimeout(() => { if (rig.selected === id && rig.stream === control) follow(id, Math.min(backoff * 2, 10000)); }, backoff);
+    return;
+  }
   const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
   let buffer = '';
   try {
@@ -306,11 +332,21 @@ async function follow(id) {
         const block = buffer.slice(0, end);
         buffer = buffer.slice(end + 2);
         const data = block.split('\n').filter((l) => l.startsWith('data:')).map((l) => l.slice(5).replace(/^ /, '')).join('\n');
-        if (data) handle(id, JSON.parse(data));
+        if (data) {
+          const event = JSON.parse(data);
+          if (event.event === 'end' || (event.event === 'state' && ['finished', 'failed', 'cancelled'].includes(event.job.state))) ended = true;
+          handle(id, event);
+        }
       }
     }
   } catch (e) {
-    if (e.name !== 'AbortError') noteError('events: ' + e.message);
+    if (e.name === 'AbortError') return;
+  }
+  // The stream broke (the network, a daemon restart) while the campaign
+  // runs: follow it again, waiting longer each time, up to 10 s.
+  if (!ended && rig.selected === id && rig.stream === control) {
+    $('link').textContent = 'reconnecting…';
+    setTimeout(() => { if (rig.selected === id && rig.stream === control) follow(id, Math.min(backoff * 2, 10000)); }, backoff);
   }
 }
 
@@ -345,7 +381,7 @@ function openPrompt(id, prompt) {
     b.addEventListener('click', () => answer(c));
     choices.append(b);
   }
-  const deadline = Date.now() + prompt.timeout_s * 1000;
+  const deadline = prompt.deadline_unix_ms || Date.now() + prompt.timeout_s * 1000;
   const tick = () => {
     $('prompt-timeout').textContent = 'Answer within ' + duration((deadline - Date.now()) / 1000) + ': ' + prompt.on_timeout + '.';
   };
@@ -355,6 +391,19 @@ function openPrompt(id, prompt) {
   const dialog = $('prompt');
   dialog.dataset.id = prompt.id;
   if (!dialog.open) dialog.showModal();
+}
+
+// Ask the daemon which prompt, if any, the job waits on now, and show that.
+function checkPromptSoon(id) {
+  clearTimeout(rig.promptCheck);
+  rig.promptCheck = setTimeout(async () => {
+    try {
+      const live = await json('/campaigns/' + encodeURIComponent(id) + '/live');
+      if (!rig.prompt || rig.prompt.job !== id) return;
+      if (!live.prompt) closePrompt();
+      else if (live.prompt.id !== rig.prompt.id) openPrompt(id, live.prompt);
+    } catch (e) { /* the queue line says what is wrong */ }
+  }, 1500);
 }
 
 function closePrompt(event) {
@@ -379,6 +428,13 @@ async function answer(choice) {
     // the answer is in): close only the one answered.
     if (rig.prompt && rig.prompt.id === p.id) closePrompt();
   } catch (e) {
+    if (e.status === 409) {
+      // Answered elsewhere, timed out or withdrawn: this one is over.
+      closePrompt();
+      checkPromptSoon(p.job);
+      $('notice').textContent = e.message;
+      return;
+    }
     rig.answered.delete(p.id);
     $('prompt-error').textContent = e.message;
     for (const b of $('prompt-choices').querySelectorAll('button')) b.disabled = false;
