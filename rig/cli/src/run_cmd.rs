@@ -291,7 +291,8 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let virtual_time = station.virtual_time();
     let mut bars = Bars {
         bar: None,
-        visible: !args.quiet && std::io::stderr().is_terminal(),
+        // A person's prompts go to the terminal too: no bar draws over them.
+        visible: !args.quiet && std::io::stderr().is_terminal() && !station.operator.person,
     };
     eprintln!(
         "rig run: {} ({}) on station {}{}, seed {seed}",
