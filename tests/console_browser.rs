@@ -104,7 +104,13 @@ async fn browser(driver_path: &Path) -> (Driver, Client) {
     let mut caps = serde_json::Map::new();
     caps.insert(
         "goog:chromeOptions".into(),
-        serde_json::json!({"args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768"]}),
+        // No calls home: on a machine with no network they only fail, many
+        // at a time, and slow the browser down.
+        serde_json::json!({"args": [
+            "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync",
+            "--disable-quic", "--no-first-run"
+        ]}),
     );
     caps.insert(
         "goog:loggingPrefs".into(),
