@@ -27,6 +27,7 @@ mod out;
 mod replay_cmd;
 mod run_cmd;
 mod signals;
+mod sweep_cmd;
 mod table;
 
 use clap::{Parser, Subcommand};
@@ -77,6 +78,11 @@ enum Command {
     /// Serve an emulated device that speaks the real one's bytes.
     #[command(subcommand)]
     Emulate(emulate_cmd::EmulateCommand),
+    /// Plan a sweep of a campaign over seeds and robot parameters.
+    #[command(subcommand)]
+    Sweep(sweep_cmd::SweepCommand),
+    /// Merge the finished cells of a sweep's shards into one table and report.
+    Merge(sweep_cmd::MergeArgs),
 }
 
 /// Run the command line and return the process exit code.
@@ -108,6 +114,8 @@ pub fn main() -> ExitCode {
         Command::Status(args) => daemon_cmd::status(args),
         Command::Cancel(args) => daemon_cmd::cancel(args),
         Command::Watch(args) => daemon_cmd::watch(args),
+        Command::Sweep(cmd) => sweep_cmd::run(cmd),
+        Command::Merge(args) => sweep_cmd::merge(args),
     };
     match result {
         Ok(code) => code,

@@ -61,6 +61,11 @@ pub struct RunArgs {
     /// time). The run is the same, file for file, for any number.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=256))]
     jobs: Option<u16>,
+    /// Run shard K of N of a sweep: FILE is then a sweep file (sweeps/*.toml),
+    /// and its cells go under --out/<sweep name>/cells/. A shard run again
+    /// goes on where it stopped.
+    #[arg(long, value_name = "K/N", conflicts_with_all = ["resume", "seed", "seeds", "station", "capture", "junit"])]
+    shard: Option<rig_sweep::plan::ShardOf>,
 }
 
 /// A list of seeds.
@@ -238,6 +243,9 @@ impl Observer for Bars {
 
 /// Run a campaign.
 pub fn run(args: RunArgs) -> Result<ExitCode> {
+    if let (Some(of), Some(file)) = (args.shard, &args.file) {
+        return crate::sweep_cmd::run_one_shard(file, of, &args.out, args.jobs);
+    }
     let (campaign, station, seed) = match (&args.file, &args.resume) {
         (_, Some(dir)) => {
             let run = load_run(dir)?;

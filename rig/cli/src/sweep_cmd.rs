@@ -1,0 +1,139 @@
+//! `rig sweep plan`, `rig run --shard K/N` and `rig merge`: a campaign run
+//! over seeds and a grid of robot parameters (rig-sweep), in shards that
+//! any machine, or a scheduler's task, can run, merged into one table and
+//! one stability report per design point.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use rig_sweep::plan::{ShardOf, cells, shard_spec, sweep_dir};
+use rig_sweep::shard::{CellDone, run_shard};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Options of `rig sweep plan`.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// Sweep file (sweeps/*.toml).
+    file: PathBuf,
+    /// Shards to cut it into.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    shards: u32,
+    /// Folder the sweep's folder goes in (the shards' specifications go in
+    /// its shards/ folder).
+    #[arg(long, default_value = "runs")]
+    out: PathBuf,
+}
+
+/// `rig sweep`'s commands.
+#[derive(Debug, clap::Subcommand)]
+pub enum SweepCommand {
+    /// Check a sweep, state its size and write its shards' specifications.
+    Plan(PlanArgs),
+}
+
+/// Run `rig sweep …`.
+pub fn run(cmd: SweepCommand) -> Result<ExitCode> {
+    match cmd {
+        SweepCommand::Plan(args) => plan(args),
+    }
+}
+
+fn plan(args: PlanArgs) -> Result<ExitCode> {
+    let sweep = rig_sweep::load_sweep(&args.file)?;
+    eprintln!("{}", sweep.describe());
+    let dir = sweep_dir(&args.out, &sweep).join("shards");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let n = args.shards as usize;
+    for k in 1..=n {
+        let of = ShardOf { k, n };
+        let path = dir.join(format!("shard-{k}-of-{n}.json"));
+        let spec = serde_json::to_string_pretty(&shard_spec(&sweep, of))? + "\n";
+        rig_campaign::store::write_atomic(&path, spec.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    println!(
+        "{}: {n} shard specifications ({} cells in all; shard K runs with `rig run --shard K/{n} {}`)",
+        dir.display(),
+        cells(&sweep).len(),
+        args.file.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `rig run --shard K/N FILE`: run one shard of a sweep.
+pub fn run_one_shard(
+    file: &std::path::Path,
+    of: ShardOf,
+    out: &std::path::Path,
+    jobs: Option<u16>,
+) -> Result<ExitCode> {
+    let sweep = rig_sweep::load_sweep(file)?;
+    eprintln!("{}", sweep.describe());
+    let total = cells(&sweep).iter().filter(|c| of.has(c)).count();
+    eprintln!("shard {of}: {total} cells");
+    let mut seen = 0;
+    let done = run_shard(
+        &sweep,
+        of,
+        out,
+        jobs.map_or(1, usize::from),
+        crate::signals::cancel_on_shutdown(),
+        &mut |cell, how| {
+            seen += 1;
+            let (what, dir) = match how {
+                CellDone::Ran(d) => ("ran", d),
+                CellDone::Before(d) => ("finished before", d),
+            };
+            eprintln!(
+                "shard {of}: {} ({seen} of {total}) {what}: {}",
+                cell.id,
+                dir.display()
+            );
+        },
+    );
+    match done {
+        Ok(done) => {
+            println!(
+                "shard {of}: {} cells finished in {}",
+                done.len(),
+                sweep_dir(out, &sweep).display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            eprintln!(
+                "rig run: shard {of}: {e}; what ran before stays, and running the shard again goes on from there"
+            );
+            Ok(ExitCode::from(2))
+        }
+    }
+}
+
+/// Options of `rig merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The folders the shards ran in (their --out), or the sweep folders.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Folder for the merged table and reports.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `rig merge DIR… --out DIR`.
+pub fn merge(args: MergeArgs) -> Result<ExitCode> {
+    let merged = rig_sweep::merge::merge(&args.dirs, &args.out)?;
+    for (path, what) in &merged.files {
+        println!("{}: {what}", path.display());
+    }
+    if merged.missing.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "rig merge: {} cells not finished in the folders given (first {}): run their shards again",
+            merged.missing.len(),
+            merged.missing[0]
+        );
+        Ok(ExitCode::from(2))
+    }
+}

@@ -1,0 +1,238 @@
+//! Sweeps (issue 20): a sweep file's cells run in one process or in shards
+//! (in any order, each in its own folder as on separate machines, one of
+//! them killed part-way and run again) merge into the same bytes; a merge
+//! of some shards says which cells are missing; a finished shard run again
+//! runs nothing; a sweep file's mistakes are refused before anything runs.
+
+mod common;
+use common::*;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+const SWEEP: &str = "tests/sweeps/small.toml";
+
+/// Every file under `dir`, by its path inside, with its bytes.
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+fn shard(k: usize, n: usize, out: &Path) -> (i32, String, String) {
+    rig(&[
+        "run",
+        "--shard",
+        &format!("{k}/{n}"),
+        SWEEP,
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
+fn merge(dirs: &[&Path], out: &Path) -> (i32, String, String) {
+    let mut args = vec!["merge".to_string()];
+    args.extend(dirs.iter().map(|d| d.display().to_string()));
+    args.extend(["--out".into(), out.display().to_string()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    rig(&args)
+}
+
+#[test]
+fn shards_in_any_order_and_a_killed_shard_run_again_merge_to_the_bytes_of_one_process() {
+    let dir = scratch("sweep-shards");
+    // One process, every cell.
+    let whole = dir.join("whole");
+    let (code, _, err) = shard(1, 1, &whole);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("4 design points") && err.contains("8 runs"),
+        "the size is stated first: {err}"
+    );
+    let (code, _, err) = merge(&[&whole], &dir.join("merged-whole"));
+    assert_eq!(code, 0, "{err}");
+
+    // Three shards, each in its own folder as on three machines, run last
+    // first; the middle one killed part-way and run again.
+    let parts: Vec<PathBuf> = (1..=3).map(|k| dir.join(format!("node{k}"))).collect();
+    for k in [3, 1] {
+        let (code, _, err) = shard(k, 3, &parts[k - 1]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["run", "--shard", "2/3", SWEEP, "--out"])
+        .arg(&parts[1])
+        .current_dir(ROOT)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let first_cell = parts[1].join("small/cells/cell-00002");
+    wait_for_path(&first_cell.join("cell.json"));
+    std::thread::sleep(Duration::from_millis(150));
+    let _ = child.kill();
+    let _ = child.wait();
+    let (code, _, err) = shard(2, 3, &parts[1]);
+    assert_eq!(code, 0, "{err}");
+
+    let refs: Vec<&Path> = parts.iter().map(PathBuf::as_path).collect();
+    let (code, _, err) = merge(&refs, &dir.join("merged-shards"));
+    assert_eq!(code, 0, "{err}");
+    let a = tree(&dir.join("merged-whole"));
+    let b = tree(&dir.join("merged-shards"));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "the same files"
+    );
+    for (name, bytes) in &a {
+        assert!(b[name] == *bytes, "{name} differs between the merges");
+    }
+    assert!(a.contains_key("cells.csv") && a.contains_key("points/point-004/stability.md"));
+    let cells = String::from_utf8(a["cells.csv"].clone()).unwrap();
+    assert_eq!(
+        cells.lines().count(),
+        1 + 8 * 2,
+        "a row per cell and protocol: {cells}"
+    );
+    assert!(cells.starts_with("cell,point,tail.end_mass_g,tail.length_cm,seed,"));
+
+    // The shards given in another order merge the same.
+    let reversed: Vec<&Path> = refs.iter().rev().copied().collect();
+    let (code, _, _) = merge(&reversed, &dir.join("merged-reversed"));
+    assert_eq!(code, 0);
+    assert!(tree(&dir.join("merged-reversed")) == a);
+
+    // A shard run again runs nothing.
+    let (code, _, err) = shard(1, 3, &parts[0]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains(" ran:"), "{err}");
+    assert!(err.contains("finished before"), "{err}");
+
+    // Some shards only: merged, and what is missing said, exit 2.
+    let (code, _, err) = merge(&[&parts[0]], &dir.join("merged-part"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not finished"), "{err}");
+    let md = std::fs::read_to_string(dir.join("merged-part/merge.md")).unwrap();
+    assert!(
+        md.contains("Not merged") && md.contains("cell-00002"),
+        "{md}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+fn wait_for_path(path: &Path) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while !path.exists() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{} never appeared",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_sweep_file_s_mistakes_are_refused_before_anything_runs() {
+    let dir = scratch("sweep-bad");
+    let write = |name: &str, body: &str| {
+        let path = dir.join(name);
+        std::fs::write(
+            &path,
+            format!(
+                "name = \"bad\"\ncampaign = \"{ROOT}/tests/sweeps/tiny.toml\"\nseeds = [1, 2]\n{body}"
+            ),
+        )
+        .unwrap();
+        path.display().to_string()
+    };
+    let cases = [
+        (
+            write(
+                "key.toml",
+                "[[axis]]\nkey = \"tail.colour\"\nvalues = [1]\n",
+            ),
+            "tail.colour: no such key",
+        ),
+        (
+            write(
+                "value.toml",
+                "[[axis]]\nkey = \"tail.end_mass_g\"\nvalues = [4, -1]\n",
+            ),
+            "axis tail.end_mass_g = -1: the robot file refuses it",
+        ),
+        (
+            write(
+                "twice.toml",
+                "[[axis]]\nkey = \"tail.length_cm\"\nvalues = [8]\n[[axis]]\nkey = \"tail.length_cm\"\nvalues = [9]\n",
+            ),
+            "is given twice",
+        ),
+        (
+            write(
+                "empty.toml",
+                "[[axis]]\nkey = \"tail.length_cm\"\nvalues = []\n",
+            ),
+            "give 1 to 1000 finite values",
+        ),
+        (
+            write("unknown.toml", "colour = \"red\"\n"),
+            "unknown field `colour`",
+        ),
+    ];
+    for (file, needle) in &cases {
+        let out = dir.join("never");
+        let (code, _, err) = rig(&[
+            "run",
+            "--shard",
+            "1/1",
+            file,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{file}: {err}");
+        assert!(err.contains(needle), "{file}: wanted {needle:?} in {err}");
+        assert!(
+            err.contains(file.as_str()),
+            "{file}: the file is named: {err}"
+        );
+        assert!(!out.exists(), "{file}: nothing ran");
+    }
+    // Seeds: duplicates and an upside-down range.
+    for (seeds, needle) in [
+        ("[1, 1]", "distinct seeds"),
+        ("{ first = 5, last = 1 }", "first <= last"),
+    ] {
+        let path = dir.join("seeds.toml");
+        std::fs::write(
+            &path,
+            format!(
+                "name = \"bad\"\ncampaign = \"{ROOT}/tests/sweeps/tiny.toml\"\nseeds = {seeds}\n"
+            ),
+        )
+        .unwrap();
+        let (code, _, err) = rig(&[
+            "sweep",
+            "plan",
+            path.to_str().unwrap(),
+            "--out",
+            dir.join("p").to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(needle), "{seeds}: {err}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
