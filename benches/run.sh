@@ -25,7 +25,7 @@ cc -O3 -march=native benches/gsl_model.c -lgsl -lgslcblas -lm -o target/gsl_mode
 export RIG_GSL_MODEL="$PWD/target/gsl_model"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-benches=(model model_vs_scipy link link_matrix campaign daemon ci accuracy)
+benches=(model model_vs_scipy link link_matrix campaign daemon ci accuracy sweep)
 # RIG_BENCHES="model campaign" runs only those; the others are reported as
 # not run this time.
 if [ -n "${RIG_BENCHES:-}" ]; then
@@ -54,6 +54,9 @@ fill_clean=$(value link_matrix_min_fill_clean)
 fill_drop=$(value link_matrix_min_fill_drop)
 ci_wall=$(value ci_campaign_wall_s)
 quiet=$(value compare_seed_pairs_quiet)
+sweep_speedup=$(value sweep_two_shards_speedup)
+sweep_vs_jobs=$(value sweep_two_shards_vs_jobs2)
+slurm_overhead=$(value slurm_overhead_per_task_s)
 {
   echo "# Benchmarks"
   echo
@@ -80,6 +83,9 @@ quiet=$(value compare_seed_pairs_quiet)
   echo "| link matrix: read-back line fill with 2 % of frames dropped (lowest trial) | $fill_drop | 0.6 | $(verdict "$fill_drop" 0.6 min) |"
   echo "| protocols/ci.toml (issue 17), wall time on the emulated station | ${ci_wall} s | 60 s | $(verdict "$ci_wall" 60 max) |"
   echo "| rig compare (issue 17): seed pairs of ci.toml with no significant difference | $quiet of 20 | 18 of 20 | $(verdict "$quiet" 18 min) |"
+  echo "| sweep (issue 20): two local shards against one, 2 cores | ${sweep_speedup}x | close to 2x | (reported) |"
+  echo "| sweep: two local shards against one shard with --jobs 2 | ${sweep_vs_jobs}x | | (reported) |"
+  echo "| sweep: Slurm overhead per task (one-node cluster, 8 tasks) | ${slurm_overhead} s | | (reported) |"
   echo
   if [ "$(verdict "$vs_gsl" 1 min)" = missed ]; then
     echo "Where the model misses its target against C: on one flick GSL's best stepper is faster at the same accuracy. rig's step carries what the C right-hand side does not: seven components (the motor's work, and cos ψ and sin ψ carried to spare the trigonometry, beside the four of eq. 7) and eight event functions (both stops, stick and slip, the motor's two kinks) tested at every step, with each switch located and taken; the C code has no stops, no stick phase and takes the kinks by step rejection. See the model_vs_scipy output below for both flicks."

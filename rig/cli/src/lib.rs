@@ -28,6 +28,8 @@ mod replay_cmd;
 mod run_cmd;
 mod signals;
 mod sweep_cmd;
+mod sweep_local;
+mod sweep_slurm;
 mod table;
 
 use clap::{Parser, Subcommand};

@@ -24,17 +24,62 @@ pub struct PlanArgs {
     out: PathBuf,
 }
 
+/// Options of `rig sweep run` and `rig sweep submit`.
+#[derive(Debug, Args)]
+pub struct RunShardsArgs {
+    /// Sweep file (sweeps/*.toml).
+    file: PathBuf,
+    /// Shards to cut it into (default: one per core here; 8 on Slurm).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    shards: Option<u32>,
+    /// Shards running at once (default: one per core here; 4 on Slurm).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    max_running: Option<u32>,
+    /// Folder the sweep's folder goes in: on Slurm, one every node sees at
+    /// the same path (a shared filesystem).
+    #[arg(long, default_value = "runs")]
+    out: PathBuf,
+    /// Submit the shards to Slurm as an sbatch array instead of running
+    /// them here.
+    #[arg(long)]
+    slurm: bool,
+    /// Slurm partition to submit to (default: the cluster's default).
+    #[arg(long, requires = "slurm")]
+    partition: Option<String>,
+}
+
 /// `rig sweep`'s commands.
 #[derive(Debug, clap::Subcommand)]
 pub enum SweepCommand {
     /// Check a sweep, state its size and write its shards' specifications.
     Plan(PlanArgs),
+    /// Run every shard on this machine's cores, then merge.
+    Run(RunShardsArgs),
+    /// Run every shard through a scheduler (`--slurm`), then merge.
+    Submit(RunShardsArgs),
 }
 
 /// Run `rig sweep …`.
 pub fn run(cmd: SweepCommand) -> Result<ExitCode> {
     match cmd {
         SweepCommand::Plan(args) => plan(args),
+        SweepCommand::Run(args) if !args.slurm => {
+            crate::sweep_local::run_local(&args.file, args.shards, args.max_running, &args.out)
+        }
+        SweepCommand::Run(args) | SweepCommand::Submit(args) => {
+            if !args.slurm {
+                anyhow::bail!(
+                    "rig sweep submit needs a scheduler: give --slurm (or run the shards here with rig sweep run)"
+                );
+            }
+            crate::sweep_slurm::submit(
+                &args.file,
+                args.shards,
+                args.max_running,
+                &args.out,
+                args.partition.as_deref(),
+            )
+        }
     }
 }
 
@@ -122,7 +167,12 @@ pub struct MergeArgs {
 
 /// `rig merge DIR… --out DIR`.
 pub fn merge(args: MergeArgs) -> Result<ExitCode> {
-    let merged = rig_sweep::merge::merge(&args.dirs, &args.out)?;
+    merge_into(&args.dirs, &args.out)
+}
+
+/// Merge the cells under `dirs` into `out`, saying what was written.
+pub fn merge_into(dirs: &[PathBuf], out: &std::path::Path) -> Result<ExitCode> {
+    let merged = rig_sweep::merge::merge(dirs, out)?;
     for (path, what) in &merged.files {
         println!("{}: {what}", path.display());
     }

@@ -56,8 +56,7 @@ pub fn run_shard(
 ) -> Result<Vec<CellDone>, SweepError> {
     let root = sweep_dir(out, sweep);
     std::fs::create_dir_all(&root).map_err(io(&root))?;
-    rig_campaign::store::write_atomic(&root.join("sweep.toml"), sweep.text.as_bytes())
-        .map_err(io(&root))?;
+    keep_sweep_file(&root.join("sweep.toml"), &sweep.text)?;
     let mut done = Vec::new();
     for cell in cells(sweep).iter().filter(|c| of.has(c)) {
         let dir = cell_dir(&root, cell);
@@ -66,6 +65,18 @@ pub fn run_shard(
         done.push(outcome);
     }
     Ok(done)
+}
+
+/// Keep the sweep file's text in its folder. Shards running side by side
+/// share the folder, so the copy is written under a name of this process's
+/// own, then renamed, and only when it is not there already.
+fn keep_sweep_file(path: &Path, text: &str) -> Result<(), SweepError> {
+    if std::fs::read_to_string(path).is_ok_and(|t| t == text) {
+        return Ok(());
+    }
+    let aside = path.with_extension(format!("toml.{}.part", std::process::id()));
+    std::fs::write(&aside, text).map_err(io(&aside))?;
+    std::fs::rename(&aside, path).map_err(io(path))
 }
 
 fn run_cell(

@@ -1,0 +1,129 @@
+//! Benchmark of sweeps (issue 20): the wall time of a 16-cell sweep
+//! (`benches/sweeps/throughput.toml`) run here as one shard and as two
+//! shards side by side (`rig sweep run`, each shard one trial at a time),
+//! against the strongest one-process alternative (one shard whose runs
+//! use both cores for their trials, `--jobs 2`); and, where a Slurm
+//! cluster answers (`scripts/slurm/setup.sh`), the overhead per task of
+//! the same sweep as an 8-task array against 8 shards run here, two at a
+//! time. Medians of interleaved repeats; the machine's load is printed.
+//! `cargo bench --bench sweep`; `cargo test --benches` runs it once.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+const SWEEP: &str = "benches/sweeps/throughput.toml";
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn timed(args: &[&str], out: &Path) -> f64 {
+    let _ = std::fs::remove_dir_all(out);
+    let start = Instant::now();
+    let result = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("rig runs");
+    let wall = start.elapsed().as_secs_f64();
+    assert!(
+        result.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    wall
+}
+
+fn main() {
+    let full = std::env::args().any(|a| a == "--bench");
+    let repeats = if full { 3 } else { 1 };
+    let out = std::env::temp_dir().join(format!("rig-bench-sweep-{}", std::process::id()));
+    let load = || {
+        std::fs::read_to_string("/proc/loadavg")
+            .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+            .unwrap_or_default()
+    };
+    println!("load average before: {}", load());
+    let cells = 16.0;
+    let (mut one, mut two, mut jobs2) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..repeats {
+        one.push(timed(
+            &["sweep", "run", SWEEP, "--shards", "1", "--max-running", "1"],
+            &out,
+        ));
+        two.push(timed(
+            &["sweep", "run", SWEEP, "--shards", "2", "--max-running", "2"],
+            &out,
+        ));
+        jobs2.push(timed(
+            &["run", "--shard", "1/1", SWEEP, "--jobs", "2"],
+            &out,
+        ));
+    }
+    let (one, two, jobs2) = (median(one), median(two), median(jobs2));
+    println!("16-cell sweep, {repeats} interleaved repeats, medians:");
+    println!(
+        "  1 shard  (1 trial at a time):       {one:.2} s, {:.2} cells/s",
+        cells / one
+    );
+    println!(
+        "  2 shards side by side (1 each):     {two:.2} s, {:.2} cells/s",
+        cells / two
+    );
+    println!(
+        "  1 shard, trials 2 at a time (--jobs 2): {jobs2:.2} s, {:.2} cells/s",
+        cells / jobs2
+    );
+    println!(
+        "  2 shards: {:.2}x one shard, {:.2}x the one-process --jobs 2 run",
+        one / two,
+        jobs2 / two
+    );
+    let slurm_up = Command::new("sinfo")
+        .args(["-h", "-o", "%T"])
+        .output()
+        .is_ok_and(|o| o.status.success() && String::from_utf8_lossy(&o.stdout).contains("idle"));
+    let overhead = if slurm_up {
+        let (mut cluster, mut here) = (Vec::new(), Vec::new());
+        for _ in 0..repeats {
+            cluster.push(timed(
+                &[
+                    "sweep",
+                    "submit",
+                    SWEEP,
+                    "--slurm",
+                    "--shards",
+                    "8",
+                    "--max-running",
+                    "2",
+                ],
+                &out,
+            ));
+            here.push(timed(
+                &["sweep", "run", SWEEP, "--shards", "8", "--max-running", "2"],
+                &out,
+            ));
+        }
+        let (cluster, here) = (median(cluster), median(here));
+        let per_task = (cluster - here) / 8.0;
+        println!(
+            "  Slurm (one node, 8 tasks, 2 at a time): {cluster:.2} s against {here:.2} s here: {per_task:.2} s overhead per task"
+        );
+        format!("{per_task:.2}")
+    } else {
+        println!("  Slurm: not run (no cluster answers; scripts/slurm/setup.sh starts one)");
+        "not run".into()
+    };
+    println!("load average after: {}", load());
+    println!(
+        "SUMMARY sweep_two_shards_speedup={:.2} sweep_two_shards_vs_jobs2={:.2} slurm_overhead_per_task_s={}",
+        one / two,
+        jobs2 / two,
+        overhead.replace(' ', "_")
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

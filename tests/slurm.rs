@@ -1,0 +1,111 @@
+//! The sweep on a real Slurm (issue 20): `rig sweep submit --slurm` cuts
+//! `tests/sweeps/small.toml` into 8 shards, submits them as one job array
+//! to the cluster `scripts/slurm/setup.sh` starts on this machine, follows
+//! it and merges; the merged files are byte for byte those of the same
+//! sweep run in one process and merged. Skips, and says why, when no
+//! cluster answers; fails then under `RIG_REQUIRE_SLURM=1`, which `.ci/run`
+//! sets after starting one.
+
+mod common;
+use common::*;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
+    let up = Command::new("sinfo")
+        .args(["-h", "-o", "%T"])
+        .output()
+        .is_ok_and(|o| {
+            o.status.success()
+                && String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .any(|l| matches!(l.trim(), "idle" | "mixed" | "allocated"))
+        });
+    if !up {
+        let why = "no Slurm cluster answers here (scripts/slurm/setup.sh starts a one-node one)";
+        assert!(
+            std::env::var_os("RIG_REQUIRE_SLURM").is_none(),
+            "RIG_REQUIRE_SLURM is set but {why}"
+        );
+        eprintln!("SKIPPED: {why}");
+        return;
+    }
+    let dir = scratch("slurm");
+    let (code, _, err) = rig(&[
+        "sweep",
+        "submit",
+        "tests/sweeps/small.toml",
+        "--slurm",
+        "--shards",
+        "8",
+        "--max-running",
+        "4",
+        "--out",
+        dir.join("cluster").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("shared filesystem"),
+        "it says what it assumes: {err}"
+    );
+    assert!(err.contains("submitted job array"), "{err}");
+    let logs = std::fs::read_dir(dir.join("cluster/small/slurm"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.file_name().to_string_lossy().ends_with("-of-8.log"))
+        })
+        .count();
+    assert_eq!(logs, 8, "one task per shard, each with its log");
+
+    let (code, _, err) = rig(&[
+        "run",
+        "--shard",
+        "1/1",
+        "tests/sweeps/small.toml",
+        "--out",
+        dir.join("local").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = rig(&[
+        "merge",
+        dir.join("local").to_str().unwrap(),
+        "--out",
+        dir.join("local-merged").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let cluster = tree(&dir.join("cluster/small/merged"));
+    let local = tree(&dir.join("local-merged"));
+    assert_eq!(
+        cluster.keys().collect::<Vec<_>>(),
+        local.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &local {
+        assert!(cluster[name] == *bytes, "{name} differs");
+    }
+    // What the overhead per task was, for the log (not asserted).
+    if let Some(line) = submitted.lines().find(|l| l.contains("a task on average")) {
+        eprintln!("{line}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
