@@ -83,7 +83,7 @@ pub fn submit(
         );
         return Ok(ExitCode::from(2));
     }
-    crate::sweep_cmd::merge_into(&[out.clone()], &root.join("merged"))
+    crate::sweep_cmd::merge_into(std::slice::from_ref(&out), &root.join("merged"))
 }
 
 /// A path inside single quotes for the shell, or a refusal.
