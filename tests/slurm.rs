@@ -64,6 +64,7 @@ fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
         dir.join("cluster").to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
+    let submitted = err.clone();
     assert!(
         err.contains("shared filesystem"),
         "it says what it assumes: {err}"
