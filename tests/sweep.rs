@@ -108,6 +108,19 @@ fn shards_in_any_order_and_a_killed_shard_run_again_merge_to_the_bytes_of_one_pr
         "a row per cell and protocol: {cells}"
     );
     assert!(cells.starts_with("cell,point,tail.end_mass_g,tail.length_cm,seed,"));
+    // The design curves of a sweep over the tail: the twin's free fall with
+    // its interval over the seeds, beside the model's.
+    let design = String::from_utf8(a["design.md"].clone()).unwrap();
+    assert!(
+        design.contains("## Tail end mass (tail.length_cm = 12)")
+            && design.contains("## Tail length (tail.end_mass_g = 3)"),
+        "{design}"
+    );
+    assert!(
+        design.contains("| 1.000 [") && design.contains("(not in the campaign)"),
+        "{design}"
+    );
+    assert!(a.contains_key("design-end-mass.svg") && a.contains_key("design-length.svg"));
 
     // The shards given in another order merge the same.
     let reversed: Vec<&Path> = refs.iter().rev().copied().collect();

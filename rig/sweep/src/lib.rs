@@ -8,6 +8,7 @@
 //! stability report per design point, the same bytes whatever the sharding.
 //! A scheduler (Slurm) is an adapter that runs shards; nothing here knows it.
 
+pub mod design;
 pub mod file;
 pub mod merge;
 pub mod plan;

@@ -216,6 +216,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, SweepError> {
             files.push((a.path, a.summary));
         }
     }
+    // Figs. 6-7 from the twin, for a sweep over the tail.
+    let all: Vec<(&CellRecord, &PathBuf)> = found.values().map(|(r, p)| (r, p)).collect();
+    let design = crate::design::write_design(&all, out).map_err(SweepError::Other)?;
+    if !design.is_empty() {
+        let _ = writeln!(
+            md,
+            "\nDesign curves from the twin beside the model: design.md, design-*.svg."
+        );
+    }
+    files.extend(design);
     let missing: Vec<String> = match total {
         Some(n) => (1..=n)
             .filter(|i| !found.contains_key(i))
