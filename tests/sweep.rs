@@ -249,3 +249,42 @@ fn a_sweep_file_s_mistakes_are_refused_before_anything_runs() {
     }
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// The sweeps committed under reports/sweeps/ are what the code gives now:
+/// a sample of their cells (one shard of each, cells spread over the grid)
+/// is run again and its rows of the committed cells.csv must be the same,
+/// byte for byte. Regenerate with `rig sweep run sweeps/<name>.toml` and copy
+/// its merged/ folder over reports/sweeps/<name>/.
+#[test]
+fn the_committed_sweeps_are_current_for_a_sample_of_their_cells() {
+    let dir = scratch("sweep-committed");
+    for (name, shard) in [("tail-design", "1/36"), ("paper-seeds", "7/20")] {
+        let out = dir.join(name);
+        let (code, _, err) = rig(&[
+            "run",
+            "--shard",
+            shard,
+            &format!("sweeps/{name}.toml"),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let merged = dir.join(format!("{name}-merged"));
+        let (code, _, err) = merge(&[&out], &merged);
+        assert_eq!(code, 2, "only a sample: {err}");
+        let fresh = std::fs::read_to_string(merged.join("cells.csv")).unwrap();
+        let committed = std::fs::read_to_string(
+            Path::new(ROOT).join(format!("reports/sweeps/{name}/cells.csv")),
+        )
+        .unwrap();
+        let rows: Vec<&str> = fresh.lines().skip(1).collect();
+        assert!(!rows.is_empty());
+        for row in rows {
+            assert!(
+                committed.lines().any(|c| c == row),
+                "reports/sweeps/{name}/cells.csv lacks the row the code gives now: {row}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
