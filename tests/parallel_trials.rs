@@ -8,26 +8,7 @@
 mod common;
 use common::*;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// Every file under `dir` by its path relative to `dir`.
-fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else {
-                let bytes = std::fs::read(&path).unwrap();
-                out.insert(path.strip_prefix(dir).unwrap().to_path_buf(), bytes);
-            }
-        }
-    }
-    out
-}
 
 /// The journal's events without what the wall clock decides: each line's
 /// `utc`, and the chain's `prev` and `sum` that hash it.
@@ -69,7 +50,7 @@ fn same_for_any_jobs(campaign: &str, jobs: &str) {
     let scratch = scratch(&format!("jobs-{}", campaign.replace('/', "-")));
     let one = run(campaign, "1", &scratch.join("one"));
     let many = run(campaign, jobs, &scratch.join("many"));
-    let (a, b) = (files(&one), files(&many));
+    let (a, b) = (files_under(&one), files_under(&many));
     assert_eq!(
         a.keys().collect::<Vec<_>>(),
         b.keys().collect::<Vec<_>>(),

@@ -9,26 +9,8 @@
 mod common;
 use common::*;
 
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
-
-fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().display().to_string();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    out
-}
 
 #[test]
 fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
@@ -95,14 +77,14 @@ fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
         dir.join("local-merged").to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let cluster = tree(&dir.join("cluster/small/merged"));
-    let local = tree(&dir.join("local-merged"));
+    let cluster = files_under(&dir.join("cluster/small/merged"));
+    let local = files_under(&dir.join("local-merged"));
     assert_eq!(
         cluster.keys().collect::<Vec<_>>(),
         local.keys().collect::<Vec<_>>()
     );
     for (name, bytes) in &local {
-        assert!(cluster[name] == *bytes, "{name} differs");
+        assert!(cluster[name] == *bytes, "{} differs", name.display());
     }
     // What the overhead per task was, for the log (not asserted).
     if let Some(line) = submitted.lines().find(|l| l.contains("a task on average")) {

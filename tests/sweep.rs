@@ -7,30 +7,11 @@
 mod common;
 use common::*;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
 const SWEEP: &str = "tests/sweeps/small.toml";
-
-/// Every file under `dir`, by its path inside, with its bytes.
-fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().display().to_string();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    out
-}
 
 fn shard(k: usize, n: usize, out: &Path) -> (i32, String, String) {
     rig(&[
@@ -90,18 +71,25 @@ fn shards_in_any_order_and_a_killed_shard_run_again_merge_to_the_bytes_of_one_pr
     let refs: Vec<&Path> = parts.iter().map(PathBuf::as_path).collect();
     let (code, _, err) = merge(&refs, &dir.join("merged-shards"));
     assert_eq!(code, 0, "{err}");
-    let a = tree(&dir.join("merged-whole"));
-    let b = tree(&dir.join("merged-shards"));
+    let a = files_under(&dir.join("merged-whole"));
+    let b = files_under(&dir.join("merged-shards"));
     assert_eq!(
         a.keys().collect::<Vec<_>>(),
         b.keys().collect::<Vec<_>>(),
         "the same files"
     );
     for (name, bytes) in &a {
-        assert!(b[name] == *bytes, "{name} differs between the merges");
+        assert!(
+            b[name] == *bytes,
+            "{} differs between the merges",
+            name.display()
+        );
     }
-    assert!(a.contains_key("cells.csv") && a.contains_key("points/point-004/stability.md"));
-    let cells = String::from_utf8(a["cells.csv"].clone()).unwrap();
+    assert!(
+        a.contains_key(Path::new("cells.csv"))
+            && a.contains_key(Path::new("points/point-004/stability.md"))
+    );
+    let cells = String::from_utf8(a[Path::new("cells.csv")].clone()).unwrap();
     assert_eq!(
         cells.lines().count(),
         1 + 8 * 2,
@@ -110,7 +98,7 @@ fn shards_in_any_order_and_a_killed_shard_run_again_merge_to_the_bytes_of_one_pr
     assert!(cells.starts_with("cell,point,tail.end_mass_g,tail.length_cm,seed,"));
     // The design curves of a sweep over the tail: the twin's free fall with
     // its interval over the seeds, beside the model's.
-    let design = String::from_utf8(a["design.md"].clone()).unwrap();
+    let design = String::from_utf8(a[Path::new("design.md")].clone()).unwrap();
     assert!(
         design.contains("## Tail end mass (tail.length_cm = 12)")
             && design.contains("## Tail length (tail.end_mass_g = 3)"),
@@ -120,13 +108,16 @@ fn shards_in_any_order_and_a_killed_shard_run_again_merge_to_the_bytes_of_one_pr
         design.contains("| 1.000 [") && design.contains("(not in the campaign)"),
         "{design}"
     );
-    assert!(a.contains_key("design-end-mass.svg") && a.contains_key("design-length.svg"));
+    assert!(
+        a.contains_key(Path::new("design-end-mass.svg"))
+            && a.contains_key(Path::new("design-length.svg"))
+    );
 
     // The shards given in another order merge the same.
     let reversed: Vec<&Path> = refs.iter().rev().copied().collect();
     let (code, _, _) = merge(&reversed, &dir.join("merged-reversed"));
     assert_eq!(code, 0);
-    assert!(tree(&dir.join("merged-reversed")) == a);
+    assert!(files_under(&dir.join("merged-reversed")) == a);
 
     // A shard run again runs nothing.
     let (code, _, err) = shard(1, 3, &parts[0]);
