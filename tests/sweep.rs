@@ -279,3 +279,24 @@ fn the_committed_sweeps_are_current_for_a_sample_of_their_cells() {
     }
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// Regression: a shard killed after a cell's run folder was made but
+/// before its journal began could never be run again ("the journal does
+/// not begin with run_started"); such a folder is now set aside, kept, and
+/// the cell run anew.
+#[test]
+fn a_cell_killed_before_its_journal_began_is_run_anew() {
+    let dir = scratch("sweep-unbegun");
+    let stillborn = dir.join("small/cells/cell-00001/tiny-20261217T000000Z-dead");
+    std::fs::create_dir_all(&stillborn).unwrap();
+    std::fs::write(stillborn.join("journal.jsonl"), "").unwrap();
+    let (code, _, err) = shard(1, 8, &dir);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("cell-00001 (1 of 1) ran"), "{err}");
+    assert!(
+        dir.join("small/cells/cell-00001/abandoned-tiny-20261217T000000Z-dead/journal.jsonl")
+            .is_file(),
+        "the dead folder is kept, set aside"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

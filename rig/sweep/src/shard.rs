@@ -22,7 +22,22 @@ pub enum CellDone {
     Before(PathBuf),
 }
 
-/// The run folders inside a cell's folder: every folder with a journal.
+/// The name prefix of a run folder set aside because it died before its
+/// journal began.
+const ABANDONED: &str = "abandoned-";
+
+/// Whether the run's journal began (its first event starts the run).
+fn began(run: &Path) -> bool {
+    Journal::read(run).is_ok_and(|j| {
+        matches!(
+            j.events().next(),
+            Some(rig_campaign::record::Event::RunStarted(_))
+        )
+    })
+}
+
+/// The run folders inside a cell's folder: every folder with a journal
+/// (not one set aside).
 pub fn cell_runs(dir: &Path) -> Vec<PathBuf> {
     let mut runs: Vec<PathBuf> = std::fs::read_dir(dir)
         .into_iter()
@@ -30,6 +45,10 @@ pub fn cell_runs(dir: &Path) -> Vec<PathBuf> {
         .filter_map(Result::ok)
         .map(|e| e.path())
         .filter(|p| p.join(rig_campaign::record::JOURNAL).is_file())
+        .filter(|p| {
+            !p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(ABANDONED))
+        })
         .collect();
     runs.sort();
     runs
@@ -96,7 +115,20 @@ fn run_cell(
     let station_file = write_cell(sweep, cell, dir)?;
     // A run that stopped part-way goes on from its journal, from its own
     // copies of the campaign and station.
-    let unfinished = cell_runs(dir).into_iter().last();
+    let unfinished = match cell_runs(dir).into_iter().last() {
+        // Killed before its journal began: nothing to go on from. Kept,
+        // set aside under a name no later look takes for a run.
+        Some(run) if !began(&run) => {
+            let name = run
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let aside = dir.join(format!("{ABANDONED}{name}"));
+            std::fs::rename(&run, &aside).map_err(io(&run))?;
+            None
+        }
+        other => other,
+    };
     let (campaign, station, resume) = match &unfinished {
         Some(run) => {
             let recorded = load_run(run).map_err(|e| failed(e.to_string()))?;
