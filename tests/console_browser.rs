@@ -74,6 +74,24 @@ async fn shoot(client: &Client, name: &str) {
     eprintln!("console: screenshot {}", path.display());
 }
 
+/// Click the element `locator` finds.
+async fn click(client: &Client, locator: Locator<'_>) {
+    client
+        .find(locator)
+        .await
+        .unwrap_or_else(|e| panic!("{locator:?}: {e}"))
+        .click()
+        .await
+        .unwrap();
+}
+
+/// Pick `campaign` in the submit form and submit it.
+async fn submit(client: &Client, campaign: &str) {
+    let option = format!("#campaign-file option[value='{campaign}']");
+    click(client, Locator::Css(&option)).await;
+    click(client, Locator::Id("submit")).await;
+}
+
 async fn js(client: &Client, script: &str) -> Value {
     client.execute(script, vec![]).await.unwrap()
 }
@@ -164,7 +182,7 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
     let (_driver, client) = browser(&driver_path).await;
 
     client.goto(&format!("{}/", d.url)).await.unwrap();
-    let option = client
+    client
         .wait()
         .at_most(Duration::from_secs(20))
         .for_element(Locator::Css(
@@ -172,14 +190,7 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
         ))
         .await
         .expect("the console offers the test campaign among the allowed files");
-    option.click().await.unwrap();
-    client
-        .find(Locator::Id("submit"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    submit(&client, "tests/console/console.toml").await;
 
     let started = Instant::now();
     let mut answered: Vec<(String, String)> = Vec::new();
@@ -256,15 +267,11 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
                     .cloned()
                     .unwrap_or_else(|| panic!("no choice of {choices:?} in the hint {hint:?}"))
             };
-            client
-                .find(Locator::Css(&format!(
-                    "#prompt-choices button[data-choice='{choice}']"
-                )))
-                .await
-                .unwrap()
-                .click()
-                .await
-                .unwrap();
+            click(
+                &client,
+                Locator::Css(&format!("#prompt-choices button[data-choice='{choice}']")),
+            )
+            .await;
             answered.push((text, choice));
             // Half way through the prompts the window becomes a phone's.
             if answered.len() == 3 && !phone {
@@ -302,35 +309,14 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
 
     // Cancelled from the page while a prompt waits: through the dialog's
     // own cancel button and the confirmation.
-    client
-        .find(Locator::Css(
-            "#campaign-file option[value='tests/console/console.toml']",
-        ))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
-    client
-        .find(Locator::Id("submit"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    submit(&client, "tests/console/console.toml").await;
     client
         .wait()
         .at_most(Duration::from_secs(60))
         .for_element(Locator::Css("#prompt[open][data-id]"))
         .await
         .expect("the second campaign's first prompt opens");
-    client
-        .find(Locator::Id("prompt-cancel"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    click(&client, Locator::Id("prompt-cancel")).await;
     client
         .wait()
         .at_most(Duration::from_secs(10))
@@ -338,13 +324,7 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
         .await
         .expect("cancel asks to be confirmed");
     shoot(&client, "laptop-cancel").await;
-    client
-        .find(Locator::Id("confirm-yes"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    click(&client, Locator::Id("confirm-yes")).await;
     let cancelled_at = Instant::now();
     loop {
         let v = js(
@@ -364,22 +344,7 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
 
     // The paper's campaign end to end from the page, on the default
     // (emulated) station, where the twin plays the operator.
-    client
-        .find(Locator::Css(
-            "#campaign-file option[value='protocols/paper.toml']",
-        ))
-        .await
-        .expect("the console offers protocols/paper.toml")
-        .click()
-        .await
-        .unwrap();
-    client
-        .find(Locator::Id("submit"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    submit(&client, "protocols/paper.toml").await;
     let paper_started = Instant::now();
     let mut running_shot = false;
     loop {

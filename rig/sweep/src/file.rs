@@ -206,45 +206,52 @@ pub fn parse_sweep(path: &Path, text: &str) -> Result<Sweep, FixtureError> {
         ));
     }
     let mut axes: Vec<Axis> = Vec::new();
-    for (raw_axis, robot) in raw.axis.iter().zip(std::iter::repeat(robot.as_ref())) {
-        let Some(robot) = robot else { break };
+    // Axes need the robot (checked above); its file is read once.
+    if let Some(robot) = &robot {
         let robot_text = read(&robot.source)?;
-        let key = raw_axis.key.get_ref().clone();
-        if axes.iter().any(|a| a.key == key) {
-            return Err(check.invalid(
-                raw_axis.key.span(),
-                format!("axis key {key:?} is given twice: give each key one axis"),
-            ));
-        }
-        let values = raw_axis.values.get_ref().clone();
-        if values.is_empty() || values.len() > MAX_VALUES || values.iter().any(|v| !v.is_finite()) {
-            return Err(check.invalid(
-                raw_axis.values.span(),
-                format!("axis {key}: give 1 to {MAX_VALUES} finite values"),
-            ));
-        }
-        // Each value alone must make a valid robot file: a key that is
-        // not in the file, or a value the file's own checks refuse, is
-        // found here, before anything runs.
-        for v in &values {
-            let changed = rig_analysis::calibrate::set_value(&robot_text, &key, *v)
-                .map_err(|e| {
-                    check.invalid(
-                        raw_axis.key.span(),
-                        format!(
-                            "axis key {e} in the robot file {} (give a dotted key of a number there, e.g. tail.end_mass_g)",
-                            robot.source.display()
-                        ),
-                    )
-                })?;
-            rig_campaign::fixtures::parse_robot(&robot.source, &changed, None).map_err(|e| {
-                check.invalid(
+        for raw_axis in &raw.axis {
+            let key = raw_axis.key.get_ref().clone();
+            if axes.iter().any(|a| a.key == key) {
+                return Err(check.invalid(
+                    raw_axis.key.span(),
+                    format!("axis key {key:?} is given twice: give each key one axis"),
+                ));
+            }
+            let values = raw_axis.values.get_ref().clone();
+            if values.is_empty()
+                || values.len() > MAX_VALUES
+                || values.iter().any(|v| !v.is_finite())
+            {
+                return Err(check.invalid(
                     raw_axis.values.span(),
-                    format!("axis {key} = {v}: the robot file refuses it: {e}"),
-                )
-            })?;
+                    format!("axis {key}: give 1 to {MAX_VALUES} finite values"),
+                ));
+            }
+            // Each value alone must make a valid robot file: a key that is
+            // not in the file, or a value the file's own checks refuse, is
+            // found here, before anything runs.
+            for v in &values {
+                let changed = rig_analysis::calibrate::set_value(&robot_text, &key, *v)
+                    .map_err(|e| {
+                        check.invalid(
+                            raw_axis.key.span(),
+                            format!(
+                                "axis key {e} in the robot file {} (give a dotted key of a number there, e.g. tail.end_mass_g)",
+                                robot.source.display()
+                            ),
+                        )
+                    })?;
+                rig_campaign::fixtures::parse_robot(&robot.source, &changed, None).map_err(
+                    |e| {
+                        check.invalid(
+                            raw_axis.values.span(),
+                            format!("axis {key} = {v}: the robot file refuses it: {e}"),
+                        )
+                    },
+                )?;
+            }
+            axes.push(Axis { key, values });
         }
-        axes.push(Axis { key, values });
     }
     let sweep = Sweep {
         name: raw.name.into_inner(),

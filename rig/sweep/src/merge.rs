@@ -91,9 +91,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, SweepError> {
                 Some(_) => {}
             }
             let cell_dir = path.parent().unwrap_or(Path::new("."));
-            if total.is_none() {
-                total = sweep_total(cell_dir);
-            }
+            total = Some(record.total);
             if let Some(run) = finished_run(cell_dir) {
                 found.entry(record.cell.index).or_insert((record, run));
             }
@@ -249,35 +247,4 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, SweepError> {
         missing,
         files,
     })
-}
-
-/// How many cells the sweep has, from the sweep file its folder keeps.
-fn sweep_total(cell_dir: &Path) -> Option<usize> {
-    let sweep_file = cell_dir.parent()?.parent()?.join("sweep.toml");
-    let text = std::fs::read_to_string(&sweep_file).ok()?;
-    // Only the grid's size is wanted: the kept copy is read as plain TOML
-    // (its relative paths point where the original file was).
-    let raw: toml::Table = toml::from_str(&text).ok()?;
-    let seeds = match raw.get("seeds")? {
-        toml::Value::Array(a) => a.len(),
-        toml::Value::Table(t) => {
-            let first = t.get("first")?.as_integer()?;
-            let last = t.get("last")?.as_integer()?;
-            usize::try_from(last - first + 1).ok()?
-        }
-        _ => return None,
-    };
-    let points: usize = raw
-        .get("axis")
-        .and_then(|a| a.as_array())
-        .map_or(1, |axes| {
-            axes.iter()
-                .map(|a| {
-                    a.get("values")
-                        .and_then(|v| v.as_array())
-                        .map_or(1, Vec::len)
-                })
-                .product()
-        });
-    Some(points * seeds)
 }

@@ -110,6 +110,9 @@ pub struct CellRecord {
     pub cell: Cell,
     /// The axes' keys, in order.
     pub keys: Vec<String>,
+    /// Cells in the whole sweep, so a merge of some shards can say which
+    /// are missing.
+    pub total: usize,
 }
 
 /// `text` with every string that names an existing file relative to
@@ -189,6 +192,7 @@ pub fn write_cell(sweep: &Sweep, cell: &Cell, dir: &Path) -> Result<PathBuf, Swe
         sweep_sha256: rig_campaign::record::sha256_hex(sweep.text.as_bytes()),
         cell: cell.clone(),
         keys: sweep.axes.iter().map(|a| a.key.clone()).collect(),
+        total: sweep.cell_count(),
     };
     let json = serde_json::to_string_pretty(&record).map_err(|e| failed(e.to_string()))?;
     write(&dir.join("cell.json"), &(json + "\n"))?;
