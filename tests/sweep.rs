@@ -215,6 +215,40 @@ fn a_sweep_file_s_mistakes_are_refused_before_anything_runs() {
         );
         assert!(!out.exists(), "{file}: nothing ran");
     }
+    // A grid whose size would overflow (7 axes of 1000 values) is refused
+    // at once, by its size, before any value is checked (it had panicked
+    // after 26 s of checks).
+    let wide = dir.join("wide.toml");
+    let mut text =
+        format!("name = \"wide\"\ncampaign = \"{ROOT}/tests/sweeps/tiny.toml\"\nseeds = [1]\n");
+    for key in [
+        "tail.end_mass_g",
+        "tail.length_cm",
+        "body.mass_g",
+        "body.length_cm",
+        "body.width_cm",
+        "body.yaw_inertia_g_cm2",
+        "tail.spar_mass_g",
+    ] {
+        let values: Vec<String> = (0..1000)
+            .map(|i| format!("{}", 1.0 + f64::from(i) * 1e-3))
+            .collect();
+        text.push_str(&format!(
+            "[[axis]]\nkey = \"{key}\"\nvalues = [{}]\n",
+            values.join(",")
+        ));
+    }
+    std::fs::write(&wide, text).unwrap();
+    let (code, _, err) = rig(&[
+        "sweep",
+        "plan",
+        wide.to_str().unwrap(),
+        "--out",
+        dir.join("p").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("more than 100000 cells"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
     // Seeds: duplicates and an upside-down range.
     for (seeds, needle) in [
         ("[1, 1]", "distinct seeds"),

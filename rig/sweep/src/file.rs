@@ -91,7 +91,10 @@ pub struct Sweep {
 impl Sweep {
     /// Design points: the grid's size (1 with no axis).
     pub fn points(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        // At most MAX_CELLS: the file's check bounds it.
+        self.axes
+            .iter()
+            .fold(1usize, |n, a| n.saturating_mul(a.values.len()))
     }
 
     /// Cells: design points × seeds.
@@ -205,6 +208,20 @@ pub fn parse_sweep(path: &Path, text: &str) -> Result<Sweep, FixtureError> {
             ),
         ));
     }
+    // The size first, before any value is checked against the robot file:
+    // a grid too big to run is refused at once, and never overflows.
+    let cells = raw.axis.iter().try_fold(seeds.len(), |n, a| {
+        n.checked_mul(a.values.get_ref().len())
+            .filter(|&n| n <= MAX_CELLS)
+    });
+    if cells.is_none() {
+        return Err(check.invalid(
+            raw.seeds.span(),
+            format!(
+                "the grid's values × the seeds make more than {MAX_CELLS} cells: fewer values or seeds"
+            ),
+        ));
+    }
     let mut axes: Vec<Axis> = Vec::new();
     // Axes need the robot (checked above); its file is read once.
     if let Some(robot) = &robot {
@@ -263,14 +280,5 @@ pub fn parse_sweep(path: &Path, text: &str) -> Result<Sweep, FixtureError> {
         seeds,
         axes,
     };
-    if sweep.cell_count() > MAX_CELLS {
-        return Err(check.invalid(
-            0..0,
-            format!(
-                "{} cells is more than {MAX_CELLS}: fewer values or seeds",
-                sweep.cell_count()
-            ),
-        ));
-    }
     Ok(sweep)
 }
