@@ -5,7 +5,10 @@
 //! use both cores for their trials, `--jobs 2`); and, where a Slurm
 //! cluster answers (`scripts/slurm/setup.sh`), the overhead per task of
 //! the same sweep as an 8-task array against 8 shards run here, two at a
-//! time. Medians of interleaved repeats; the machine's load is printed.
+//! time. Beside them, what the machine itself gives: the same CPU-bound
+//! work on two threads against one (the ceiling for two shards), and the
+//! merge's share of the wall time (done once, whatever the shards).
+//! Medians of interleaved repeats; the machine's load is printed.
 //! `cargo bench --bench sweep`; `cargo test --benches` runs it once.
 
 use std::path::Path;
@@ -38,9 +41,28 @@ fn timed(args: &[&str], out: &Path) -> f64 {
     wall
 }
 
+/// Seconds for `threads` threads each to do the same fixed CPU-bound work
+/// (a chain of floating-point steps nothing can skip).
+fn cpu_bound(threads: usize, steps: u64) -> f64 {
+    let start = Instant::now();
+    std::thread::scope(|s| {
+        for t in 0..threads {
+            s.spawn(move || {
+                let mut x = 0.5 + t as f64 * 1e-3;
+                for _ in 0..steps {
+                    x = 3.9 * x * (1.0 - x);
+                }
+                std::hint::black_box(x)
+            });
+        }
+    });
+    start.elapsed().as_secs_f64()
+}
+
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
-    let repeats = if full { 3 } else { 1 };
+    let repeats = if full { 5 } else { 1 };
+    let steps = if full { 300_000_000 } else { 3_000_000 };
     let out = std::env::temp_dir().join(format!("rig-bench-sweep-{}", std::process::id()));
     let load = || {
         std::fs::read_to_string("/proc/loadavg")
@@ -50,11 +72,25 @@ fn main() {
     println!("load average before: {}", load());
     let cells = 16.0;
     let (mut one, mut two, mut jobs2) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut merge, mut ceiling) = (Vec::new(), Vec::new());
     for _ in 0..repeats {
         one.push(timed(
             &["sweep", "run", SWEEP, "--shards", "1", "--max-running", "1"],
             &out,
         ));
+        let start = Instant::now();
+        let merged = Command::new(env!("CARGO_BIN_EXE_rig"))
+            .arg("merge")
+            .arg(out.join("throughput"))
+            .arg("--out")
+            .arg(out.join("merged-again"))
+            .output()
+            .expect("rig runs");
+        assert!(merged.status.success(), "{merged:?}");
+        merge.push(start.elapsed().as_secs_f64());
+        // Two threads doing one thread's work each: 2 when the two cores
+        // are whole, less when they share what is under them.
+        ceiling.push(2.0 * cpu_bound(1, steps) / cpu_bound(2, steps));
         two.push(timed(
             &["sweep", "run", SWEEP, "--shards", "2", "--max-running", "2"],
             &out,
@@ -65,6 +101,7 @@ fn main() {
         ));
     }
     let (one, two, jobs2) = (median(one), median(two), median(jobs2));
+    let (merge, ceiling) = (median(merge), median(ceiling));
     println!("16-cell sweep, {repeats} interleaved repeats, medians:");
     println!(
         "  1 shard  (1 trial at a time):       {one:.2} s, {:.2} cells/s",
@@ -82,6 +119,13 @@ fn main() {
         "  2 shards: {:.2}x one shard, {:.2}x the one-process --jobs 2 run",
         one / two,
         jobs2 / two
+    );
+    println!(
+        "  the merge, done once in both: {merge:.2} s; without it 2 shards are {:.2}x one",
+        (one - merge) / (two - merge)
+    );
+    println!(
+        "  this machine's ceiling: CPU-bound work on 2 threads ran {ceiling:.2}x the work of 1 in the same time"
     );
     let slurm_up = Command::new("sinfo")
         .args(["-h", "-o", "%T"])
@@ -120,7 +164,7 @@ fn main() {
     };
     println!("load average after: {}", load());
     println!(
-        "SUMMARY sweep_two_shards_speedup={:.2} sweep_two_shards_vs_jobs2={:.2} slurm_overhead_per_task_s={}",
+        "SUMMARY sweep_two_shards_speedup={:.2} sweep_two_shards_vs_jobs2={:.2} machine_two_thread_ceiling={ceiling:.2} slurm_overhead_per_task_s={}",
         one / two,
         jobs2 / two,
         overhead.replace(' ', "_")

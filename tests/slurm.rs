@@ -2,7 +2,9 @@
 //! `tests/sweeps/small.toml` into 8 shards, submits them as one job array
 //! to the cluster `scripts/slurm/setup.sh` starts on this machine, follows
 //! it and merges; the merged files are byte for byte those of the same
-//! sweep run in one process and merged. Skips, and says why, when no
+//! sweep run in one process and merged, though one task is killed part-way
+//! through its cell (as a node failure would) and submitted once more.
+//! Skips, and says why, when no
 //! cluster answers; fails then under `RIG_REQUIRE_SLURM=1`, which `.ci/run`
 //! sets after starting one.
 
@@ -32,6 +34,14 @@ fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
         return;
     }
     let dir = scratch("slurm");
+    let cluster_out = dir.join("cluster");
+    let killer = {
+        let out = cluster_out.clone();
+        std::thread::spawn(move || {
+            let cell = out.join("small/cells/cell-00003");
+            kill_shard_in_cell("3/8", &out, &cell, std::time::Duration::from_secs(300));
+        })
+    };
     let (code, _, err) = rig(&[
         "sweep",
         "submit",
@@ -42,9 +52,14 @@ fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
         "--max-running",
         "4",
         "--out",
-        dir.join("cluster").to_str().unwrap(),
+        cluster_out.to_str().unwrap(),
     ]);
+    killer.join().expect("task 3 was killed in its cell");
     assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("shards [3] did not finish: submitting them once more"),
+        "the killed task is submitted again: {err}"
+    );
     let submitted = err.clone();
     assert!(
         err.contains("shared filesystem"),
@@ -59,6 +74,12 @@ fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
         })
         .count();
     assert_eq!(logs, 8, "one task per shard, each with its log");
+    let log = std::fs::read_to_string(dir.join("cluster/small/slurm/shard-3-of-8.log")).unwrap();
+    assert_eq!(
+        log.matches("shard 3/8: 1 cell\n").count(),
+        2,
+        "the killed task's log keeps both goes: {log}"
+    );
 
     let (code, _, err) = rig(&[
         "run",

@@ -334,3 +334,157 @@ fn a_cell_killed_before_its_journal_began_is_run_anew() {
     );
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// The one run folder (not set aside) in a cell's folder.
+fn only_run(cell: &Path) -> PathBuf {
+    let runs: Vec<PathBuf> = std::fs::read_dir(cell)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            !name.starts_with("damaged-") && !name.starts_with("abandoned-")
+        })
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    runs[0].clone()
+}
+
+#[test]
+fn cells_left_as_a_power_cut_could_leave_them_are_checked_and_run_again() {
+    // A cell's run is synced once, at its end, and then marked done: what a
+    // power cut before the mark can leave is a run whole but unmarked, a
+    // data file missing, a journal garbled or cut short. Each is found
+    // when the shard runs again, and the merge is that of a clean run.
+    let dir = scratch("sweep-power-cut");
+    let clean = dir.join("clean");
+    let (code, _, err) = shard(1, 1, &clean);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = merge(&[&clean], &dir.join("merged-clean"));
+    assert_eq!(code, 0, "{err}");
+
+    let cut = dir.join("cut");
+    let (code, _, err) = shard(1, 1, &cut);
+    assert_eq!(code, 0, "{err}");
+    let cell = |n: usize| cut.join(format!("small/cells/cell-{n:05}"));
+    for n in 1..=4 {
+        std::fs::remove_file(cell(n).join("done.json")).unwrap();
+    }
+    // 1: whole, only the mark lost. 2: a trial's telemetry lost.
+    let whole = only_run(&cell(1));
+    let run2 = only_run(&cell(2));
+    let trial = files_under(&run2)
+        .into_keys()
+        .find(|p| {
+            p.to_string_lossy().contains("trial-") && p.extension().is_some_and(|e| e == "csv")
+        })
+        .expect("a trial file");
+    std::fs::remove_file(run2.join(trial)).unwrap();
+    // 3: a journal line in the middle garbled. 4: the journal cut short.
+    let journal3 = only_run(&cell(3)).join("journal.jsonl");
+    let text = std::fs::read_to_string(&journal3).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let mut garbled: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    garbled[lines.len() / 2] = "\0".repeat(40);
+    std::fs::write(&journal3, garbled.join("\n") + "\n").unwrap();
+    let journal4 = only_run(&cell(4)).join("journal.jsonl");
+    let text = std::fs::read(&journal4).unwrap();
+    std::fs::write(&journal4, &text[..text.len() / 3]).unwrap();
+
+    let (code, _, err) = shard(1, 1, &cut);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("cell-00001 (1 of 8) finished before"), "{err}");
+    assert_eq!(
+        only_run(&cell(1)),
+        whole,
+        "the whole run is kept and marked"
+    );
+    for n in [2, 3] {
+        assert!(
+            err.contains(&format!("cell-{n:05} ({n} of 8) ran")),
+            "{err}"
+        );
+        let kept = std::fs::read_dir(cell(n)).unwrap().any(|e| {
+            e.unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("damaged-")
+        });
+        assert!(
+            kept,
+            "cell {n}: the damaged run is kept, set aside: {err} {:?}",
+            std::fs::read_dir(cell(n))
+                .unwrap()
+                .map(|e| e.unwrap().file_name())
+                .collect::<Vec<_>>()
+        );
+    }
+    for n in 1..=4 {
+        assert!(cell(n).join("done.json").is_file(), "cell {n} marked");
+    }
+    let (code, _, err) = merge(&[&cut], &dir.join("merged-cut"));
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        files_under(&dir.join("merged-cut")) == files_under(&dir.join("merged-clean")),
+        "the merge of the mended cells is that of a clean run"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_shard_killed_in_a_local_sweep_is_run_once_more_and_merges_as_one_process() {
+    // Shard 2 of 4 (cells 2 and 6) is killed part-way through its second
+    // cell, as a node failure would; `rig sweep run` runs it once more
+    // (cell 2 finished before, cell 6 goes on from its journal), and the
+    // merge is byte for byte that of the sweep in one process.
+    let dir = scratch("sweep-local-retry");
+    let whole = dir.join("whole");
+    let (code, _, err) = shard(1, 1, &whole);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = merge(&[&whole], &dir.join("merged-whole"));
+    assert_eq!(code, 0, "{err}");
+
+    let out = dir.join("local");
+    let killer = {
+        let out = out.clone();
+        std::thread::spawn(move || {
+            let cell = out.join("small/cells/cell-00006");
+            kill_shard_in_cell("2/4", &out, &cell, Duration::from_secs(300));
+        })
+    };
+    let (code, _, err) = rig(&[
+        "sweep",
+        "run",
+        SWEEP,
+        "--shards",
+        "4",
+        "--max-running",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    killer.join().expect("the shard was killed in its cell");
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("shards [2] failed: running them once more"),
+        "{err}"
+    );
+    let log = std::fs::read_to_string(out.join("small/logs/shard-2-of-4.log")).unwrap();
+    let (first, second) = log
+        .split_once("shard 2 of 4 failed; running it once more")
+        .expect("both goes in the shard's log");
+    assert!(
+        first.contains("cell-00002 (1 of 2) ran") && !first.contains("cell-00006 (2 of 2) ran"),
+        "the first go was killed in cell 6: {log}"
+    );
+    assert!(
+        second.contains("cell-00002 (1 of 2) finished before")
+            && second.contains("cell-00006 (2 of 2) ran"),
+        "the second go did only what was left: {log}"
+    );
+    assert!(
+        files_under(&out.join("small/merged")) == files_under(&dir.join("merged-whole")),
+        "the merge after the retry is that of one process"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -149,3 +149,66 @@ pub fn files_under(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
     }
     out
 }
+
+/// The process id of the running `rig run --shard SHARD …` whose command
+/// line names `out`, if there is one now.
+fn shard_process(shard: &str, out: &Path) -> Option<i32> {
+    let out = out.to_string_lossy();
+    std::fs::read_dir("/proc").ok()?.find_map(|entry| {
+        let entry = entry.ok()?;
+        let pid: i32 = entry.file_name().to_str()?.parse().ok()?;
+        let cmdline = std::fs::read(entry.path().join("cmdline")).ok()?;
+        let args: Vec<String> = cmdline
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let at = args.iter().position(|a| a == "--shard")?;
+        (args.get(at + 1).is_some_and(|k| k == shard) && args.iter().any(|a| a.contains(&*out)))
+            .then_some(pid)
+    })
+}
+
+/// Kill the shard process `rig run --shard SHARD` writing under `out`
+/// (SIGKILL, as a node failure or the OOM killer would), part-way through
+/// the cell in `cell`: from the moment it appears it is let run a
+/// millisecond at a time (SIGSTOP, SIGCONT) until that cell's journal has
+/// begun, so it cannot finish before the kill. Panics after `within` if
+/// the shard never appears or never reaches the cell.
+pub fn kill_shard_in_cell(shard: &str, out: &Path, cell: &Path, within: std::time::Duration) {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    let deadline = std::time::Instant::now() + within;
+    let pid = loop {
+        if let Some(pid) = shard_process(shard, out) {
+            break Pid::from_raw(pid);
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "shard {shard} under {} never started",
+            out.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    };
+    let began = || {
+        std::fs::read_dir(cell)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|e| std::fs::metadata(e.path().join("journal.jsonl")).is_ok_and(|m| m.len() > 0))
+    };
+    loop {
+        let _ = kill(pid, Signal::SIGSTOP);
+        if began() {
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "shard {shard} never began {}",
+            cell.display()
+        );
+        let _ = kill(pid, Signal::SIGCONT);
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let _ = kill(pid, Signal::SIGKILL);
+    let _ = kill(pid, Signal::SIGCONT);
+}

@@ -15,7 +15,7 @@ use crate::record::{
     Standing, sha256_hex,
 };
 use crate::station::Station;
-use crate::store::{RunStore, StoreError};
+use crate::store::{Durability, RunStore, StoreError};
 use crate::trials::Bench;
 use rig_devices::transport::TransportError;
 use std::collections::HashSet;
@@ -90,6 +90,11 @@ pub struct RunOptions {
     /// Where a person is asked an operator step (the terminal when unset;
     /// the daemon adds its web console).
     pub desks: Option<Vec<std::sync::Arc<dyn crate::operator::Desk>>>,
+    /// When the journal and files reach the disk; [`Durability::AtEnd`] is
+    /// taken only on a virtual-time station (a run on hardware is always
+    /// synced step by step), and the caller then makes the run durable with
+    /// [`crate::store::sync_run`].
+    pub durability: Durability,
 }
 
 /// One protocol's result.
@@ -367,6 +372,17 @@ fn reopen(
     Ok((store, journal, start.seed, notes))
 }
 
+/// The durability asked for, where the station allows it: a run that is
+/// not in virtual time cannot be taken again exactly, so it is synced step
+/// by step whatever was asked.
+fn durability(options: &RunOptions, station: &Station) -> Durability {
+    if station.virtual_time() {
+        options.durability
+    } else {
+        Durability::EachStep
+    }
+}
+
 /// Run `campaign` on `station` (or go on with `options.resume`), handing
 /// trial telemetry to `evaluator`; a `true` on `cancel` stops it safely.
 pub async fn run_campaign(
@@ -392,6 +408,7 @@ pub async fn run_campaign(
             let snap = snapshot(campaign, station, options.claims.as_deref())
                 .map_err(RunError::Station)?;
             let mut store = RunStore::create(&options.out_root, &campaign.name, SystemTime::now())?;
+            store.set_durability(durability(options, station));
             let dir = store.dir().to_path_buf();
             for (file, bytes) in &snap.files {
                 store.write_atomic(file, bytes).map_err(store_error(&dir))?;
@@ -415,6 +432,7 @@ pub async fn run_campaign(
         }
         Some(dir) => {
             let (mut store, journal, seed, notes) = reopen(dir, campaign, station)?;
+            store.set_durability(durability(options, station));
             if station.virtual_time() {
                 store.arm_crash_from_env();
             }
@@ -500,4 +518,38 @@ fn write_results(store: &mut RunStore, campaign: &Campaign) -> Result<(), RunErr
         .write_data("results.csv", &results_csv(campaign, &journal))
         .map_err(store_error(&dir))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn station(name: &str) -> Station {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/stations")
+            .join(name);
+        crate::load_station(&path).unwrap()
+    }
+
+    #[test]
+    fn only_a_virtual_time_run_is_ever_left_unsynced() {
+        let at_end = RunOptions {
+            durability: Durability::AtEnd,
+            ..RunOptions::default()
+        };
+        assert_eq!(
+            durability(&at_end, &station("emulated.toml")),
+            Durability::AtEnd
+        );
+        // A run on hardware cannot be taken again: synced step by step
+        // whatever was asked.
+        assert_eq!(
+            durability(&at_end, &station("lab-serial.toml")),
+            Durability::EachStep
+        );
+        assert_eq!(
+            durability(&RunOptions::default(), &station("emulated.toml")),
+            Durability::EachStep
+        );
+    }
 }

@@ -6,6 +6,9 @@
 //! journaled. The files of trials run in parallel are made durable in
 //! groups (`parallel`): placed, then synced together, before any entry
 //! names them. One process writes a run at a time (`record::lock`).
+//! A run that can be taken again exactly (a sweep's cell, in virtual time)
+//! may instead be written without syncs and made durable once, as a whole,
+//! at its end ([`Durability::AtEnd`], [`sync_run`]).
 
 use crate::record::chain::encode;
 use crate::record::lock::{LockError, RunLock};
@@ -25,6 +28,23 @@ use std::time::{SystemTime, UNIX_EPOCH};
 /// virtual-time (all-emulated) station.
 pub const CRASH_AFTER_EVENTS: &str = "RIG_CRASH_AFTER_EVENTS";
 
+/// When a run's journal lines and data files reach the disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Durability {
+    /// Each journal line, and each file before the line that names it, is
+    /// on disk before the run moves on: a run on hardware cannot be taken
+    /// again, so nothing it took may be lost to a power cut.
+    #[default]
+    EachStep,
+    /// Written in order but not synced while the run goes; the caller makes
+    /// the run durable as a whole at its end ([`sync_run`]). Only for runs
+    /// that can be taken again exactly (a sweep's cells: emulated, virtual
+    /// time, seeded). A killed process loses nothing this way (the kernel
+    /// holds what was written); a power cut or a kernel crash can lose or
+    /// damage the run in progress, which must then be run again.
+    AtEnd,
+}
+
 /// An open run directory, locked for this process.
 pub struct RunStore {
     dir: PathBuf,
@@ -41,6 +61,7 @@ pub struct RunStore {
     poisoned: bool,
     /// Whether one `syncfs` makes a group of files durable here.
     syncfs: bool,
+    durability: Durability,
 }
 
 /// A run directory that cannot be written.
@@ -172,6 +193,16 @@ pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_atomic_via(target, bytes, create_aside)
 }
 
+/// [`write_atomic`] with `durability`: under [`Durability::AtEnd`] the file
+/// is whole under its name (written aside, then renamed) but not synced;
+/// the run's [`sync_run`] makes it durable.
+pub fn write_whole(target: &Path, bytes: &[u8], durability: Durability) -> std::io::Result<()> {
+    match durability {
+        Durability::EachStep => write_atomic(target, bytes),
+        Durability::AtEnd => place_atomic_via(target, bytes, create_aside, false).map(|_| ()),
+    }
+}
+
 /// `relative` under `dir`, or an error when it could leave it: every file a
 /// run writes comes through here, so no name (a protocol's, a file's) can
 /// put a file outside the run directory, whatever checked it before.
@@ -286,6 +317,7 @@ impl RunStore {
         sync_dir(root).map_err(io_at(root))?;
         Ok(RunStore {
             syncfs: syncfs_is_sound(&dir),
+            durability: Durability::EachStep,
             dir,
             journal,
             seq: 0,
@@ -347,6 +379,7 @@ impl RunStore {
             good_len,
             poisoned: false,
             syncfs: syncfs_is_sound(dir),
+            durability: Durability::EachStep,
         };
         if let Some(t) = torn {
             let event = Event::TornLineSetAside(TornLine {
@@ -376,7 +409,26 @@ impl RunStore {
         &self.dir
     }
 
-    /// Append one event to the journal and wait until it is on disk. A
+    /// Write what follows with `durability` (the default is
+    /// [`Durability::EachStep`]).
+    pub fn set_durability(&mut self, durability: Durability) {
+        self.durability = durability;
+    }
+
+    fn each_step(&self) -> bool {
+        self.durability == Durability::EachStep
+    }
+
+    fn sync_journal(&self) -> std::io::Result<()> {
+        if self.each_step() {
+            self.journal.sync_data()
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Append one event to the journal and wait until it is on disk (with
+    /// [`Durability::EachStep`]; with `AtEnd` only written). A
     /// failed append is cut back to the last whole line (so a later append
     /// cannot glue onto half a line); if even that fails, the journal takes
     /// no more lines and the next open sets the torn one aside.
@@ -403,12 +455,12 @@ impl RunStore {
         let appended = self
             .journal
             .write_all(line.as_bytes())
-            .and_then(|()| self.journal.sync_data());
+            .and_then(|()| self.sync_journal());
         if let Err(e) = appended {
             let undone = self
                 .journal
                 .set_len(self.good_len)
-                .and_then(|()| self.journal.sync_data());
+                .and_then(|()| self.sync_journal());
             self.poisoned = undone.is_err();
             return Err(e);
         }
@@ -440,7 +492,12 @@ impl RunStore {
         let target = inside(&self.dir, relative)?;
         // Where the whole filesystem can be synced at once, the bytes wait
         // for that one sync; elsewhere each file is synced.
-        place_atomic_via(&target, bytes, create_aside, !self.syncfs)
+        place_atomic_via(
+            &target,
+            bytes,
+            create_aside,
+            self.each_step() && !self.syncfs,
+        )
     }
 
     /// Make the files placed by [`Self::place_data`] in `folders` durable,
@@ -448,6 +505,9 @@ impl RunStore {
     /// sound (the whole group at the cost of about one file's sync),
     /// elsewhere a sync of each folder (each file was synced when placed).
     pub(crate) fn make_durable(&self, folders: &BTreeSet<PathBuf>) -> std::io::Result<()> {
+        if !self.each_step() {
+            return Ok(());
+        }
         #[cfg(target_os = "linux")]
         if self.syncfs {
             let dir = File::open(&self.dir)?;
@@ -459,9 +519,34 @@ impl RunStore {
     /// Write `bytes` to `relative` inside the run, whole or not at all.
     pub fn write_atomic(&self, relative: &str, bytes: &[u8]) -> std::io::Result<PathBuf> {
         let target = inside(&self.dir, relative)?;
-        write_atomic(&target, bytes)?;
+        write_whole(&target, bytes, self.durability)?;
         Ok(target)
     }
+}
+
+/// Make everything under the run directory `dir` durable, bytes and names,
+/// and its own entry in its folder: one `syncfs` where that is sound,
+/// elsewhere a sync of every file and folder in it. The end of a run
+/// written with [`Durability::AtEnd`].
+pub fn sync_run(dir: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    if syncfs_is_sound(dir) {
+        return nix::unistd::syncfs(&File::open(dir)?).map_err(std::io::Error::from);
+    }
+    fn sync_tree(dir: &Path) -> std::io::Result<()> {
+        for entry in std::fs::read_dir(dir)? {
+            let entry = entry?;
+            let kind = entry.file_type()?;
+            if kind.is_dir() {
+                sync_tree(&entry.path())?;
+            } else if kind.is_file() {
+                File::open(entry.path())?.sync_all()?;
+            }
+        }
+        sync_dir(dir)
+    }
+    sync_tree(dir)?;
+    sync_dir(dir.parent().unwrap_or(Path::new(".")))
 }
 
 #[cfg(test)]
@@ -504,6 +589,26 @@ mod tests {
         let files = journal.files();
         assert_eq!(files[0].1.path, "a/b.csv");
         assert_eq!(files[0].1.sha256, sha256_hex(b"x,y\n"));
+        std::fs::remove_dir_all(root).ok();
+    }
+
+    #[test]
+    fn a_run_written_to_be_synced_at_its_end_reads_back_whole_and_syncs() {
+        let root = scratch("at-end");
+        let mut store = RunStore::create(&root, "test", SystemTime::now()).unwrap();
+        store.set_durability(Durability::AtEnd);
+        store.record(failed("one")).unwrap();
+        store.write_data("a/b.csv", b"x,y\n").unwrap();
+        store.write_atomic("c.toml", b"k = 1\n").unwrap();
+        assert!(!store.dir().join("a/b.csv.partial").exists());
+        assert!(!store.dir().join("c.toml.partial").exists());
+        let dir = store.dir().to_path_buf();
+        drop(store);
+        sync_run(&dir).unwrap();
+        let journal = Journal::read(&dir).unwrap();
+        assert_eq!(journal.entries.len(), 2, "every line written, in order");
+        assert_eq!(journal.files()[0].1.sha256, sha256_hex(b"x,y\n"));
+        assert_eq!(std::fs::read(dir.join("c.toml")).unwrap(), b"k = 1\n");
         std::fs::remove_dir_all(root).ok();
     }
 

@@ -295,6 +295,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
         jobs: args.jobs.map_or(0, usize::from),
         desks: None,
+        durability: Default::default(),
     };
     let virtual_time = station.virtual_time();
     let mut bars = Bars {

@@ -115,7 +115,14 @@ pub fn run_one_shard(
     let sweep = rig_sweep::load_sweep(file)?;
     eprintln!("{}", sweep.describe());
     let total = cells(&sweep).iter().filter(|c| of.has(c)).count();
-    eprintln!("shard {of}: {total} cells");
+    let cells_word = |n: usize| {
+        if n == 1 {
+            "1 cell".to_string()
+        } else {
+            format!("{n} cells")
+        }
+    };
+    eprintln!("shard {of}: {}", cells_word(total));
     let mut seen = 0;
     let done = run_shard(
         &sweep,
@@ -139,8 +146,8 @@ pub fn run_one_shard(
     match done {
         Ok(done) => {
             println!(
-                "shard {of}: {} cells finished in {}",
-                done.len(),
+                "shard {of}: {} finished in {}",
+                cells_word(done.len()),
                 sweep_dir(out, &sweep).display()
             );
             Ok(ExitCode::SUCCESS)

@@ -29,7 +29,21 @@ pub fn run_local(
     let logs = sweep_dir(out, &sweep).join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let start = |k: usize| -> Result<Child> {
-        let log = std::fs::File::create(logs.join(format!("shard-{k}-of-{n}.log")))?;
+        // A shard run once more writes after what its first go said.
+        let path = logs.join(format!("shard-{k}-of-{n}.log"));
+        let again = std::fs::metadata(&path).is_ok_and(|m| m.len() > 0);
+        let mut log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        if again {
+            use std::io::Write;
+            writeln!(
+                log,
+                "\nrig sweep: shard {k} of {n} failed; running it once more"
+            )?;
+        }
         Ok(Command::new(&exe)
             .args(["run", "--shard", &format!("{k}/{n}")])
             .arg(file)

@@ -113,6 +113,7 @@ fn sbatch_script(
          #SBATCH --ntasks=1\n\
          #SBATCH --cpus-per-task=1\n\
          #SBATCH --output={log}\n\
+         #SBATCH --open-mode=append\n\
          exec {} run --shard \"$SLURM_ARRAY_TASK_ID/{n}\" {} --out {} --jobs 1\n",
         quoted(exe)?,
         quoted(file)?,

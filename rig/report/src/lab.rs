@@ -13,7 +13,7 @@ use rig_analysis::stats::{describe, student_t};
 use rig_campaign::plan::ProtocolSpec;
 use rig_campaign::protocols::batteries::BatteryKind;
 use rig_campaign::record::{Journal, Standing, TrialDone};
-use rig_campaign::store::write_atomic;
+use rig_campaign::store::{Durability, write_whole};
 use rig_model::RobotParams;
 use std::path::Path;
 
@@ -457,11 +457,12 @@ fn limits_section(checks: &[rig_campaign::record::LimitChecked], out: &mut Out) 
     out.blocks.push(Block::Table(head, rows));
 }
 
-/// Write the report of the run in `dir`.
+/// Write the report of the run in `dir`, its files with `durability`.
 pub fn write_report(
     dir: &Path,
     journal: Journal,
     claims: &[Claim],
+    durability: Durability,
 ) -> Result<Vec<Artifact>, ReportError> {
     let start = journal
         .started()
@@ -519,7 +520,7 @@ pub fn write_report(
     let mut written = Vec::new();
     let write = |name: &str, text: &str| -> Result<std::path::PathBuf, ReportError> {
         let path = dir.join(name);
-        write_atomic(&path, text.as_bytes()).map_err(|e| ReportError::File {
+        write_whole(&path, text.as_bytes(), durability).map_err(|e| ReportError::File {
             path: path.clone(),
             message: e.to_string(),
         })?;

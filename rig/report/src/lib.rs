@@ -26,6 +26,7 @@ mod verdicts;
 
 use rig_campaign::record::Journal;
 use rig_campaign::record::lock::RunLock;
+use rig_campaign::store::Durability;
 use std::path::{Path, PathBuf};
 
 /// A report that could not be written.
@@ -67,6 +68,12 @@ pub fn journal(dir: &Path) -> Result<Journal, ReportError> {
 /// journal where it can, refused where it cannot), and nothing here depends
 /// on the time it runs, so reporting twice writes the same files.
 pub fn finish_run(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
+    finish_run_with(dir, Durability::EachStep)
+}
+
+/// [`finish_run`], the report's files written with `durability` (a sweep's
+/// cell syncs its run once, report included, with `AtEnd`).
+pub fn finish_run_with(dir: &Path, durability: Durability) -> Result<Vec<Artifact>, ReportError> {
     if !dir.join(rig_campaign::record::JOURNAL).is_file() {
         return Err(ReportError::NotARun(dir.to_path_buf()));
     }
@@ -97,7 +104,7 @@ pub fn finish_run(dir: &Path) -> Result<Vec<Artifact>, ReportError> {
             sweep.device.as_deref().unwrap_or(""),
         )?);
     }
-    artifacts.extend(lab::write_report(dir, run.journal, &claims)?);
+    artifacts.extend(lab::write_report(dir, run.journal, &claims, durability)?);
     Ok(artifacts)
 }
 

@@ -3,12 +3,20 @@
 //! time. A cell whose run finished is left as it is; one whose run stopped
 //! (killed, cancelled) is resumed from its journal; so a shard run again,
 //! after a crash or on another node, does only what is left.
+//!
+//! A cell can be run again exactly, so it is the unit of durability: its
+//! run is written without a sync per journal line and file
+//! ([`Durability::AtEnd`]), then made durable as a whole, and only then is
+//! the cell marked done (`done.json`, naming the run). A killed shard loses
+//! nothing; after a power cut a cell without its mark is checked, and run
+//! again when what it left is damaged (the damaged run kept, set aside).
 
 use crate::file::Sweep;
 use crate::plan::{Cell, ShardOf, cell_dir, cells, sweep_dir, write_cell};
 use crate::{SweepError, io};
 use rig_campaign::record::{Journal, Standing};
-use rig_campaign::runner::{Quiet, RunOptions};
+use rig_campaign::runner::{Quiet, RunError, RunOptions};
+use rig_campaign::store::{Durability, sync_run, write_atomic};
 use rig_campaign::{load_run, load_station, run_campaign};
 use std::path::{Path, PathBuf};
 use tokio::sync::watch;
@@ -26,14 +34,22 @@ pub enum CellDone {
 /// journal began.
 const ABANDONED: &str = "abandoned-";
 
-/// Whether the run's journal began (its first event starts the run).
+/// The name prefix of a run folder set aside because what it left cannot
+/// be gone on with (a power cut before the run was made durable).
+const DAMAGED: &str = "damaged-";
+
+/// The cell's mark that its run finished and is durable, naming the run.
+pub const DONE: &str = "done.json";
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct DoneMark {
+    run: String,
+}
+
+/// Whether the run's journal began: it holds anything at all (a journal
+/// that holds something unreadable is damaged, not unbegun).
 fn began(run: &Path) -> bool {
-    Journal::read(run).is_ok_and(|j| {
-        matches!(
-            j.events().next(),
-            Some(rig_campaign::record::Event::RunStarted(_))
-        )
-    })
+    std::fs::metadata(run.join(rig_campaign::record::JOURNAL)).is_ok_and(|m| m.len() > 0)
 }
 
 /// The run folders inside a cell's folder: every folder with a journal
@@ -46,19 +62,55 @@ pub fn cell_runs(dir: &Path) -> Vec<PathBuf> {
         .map(|e| e.path())
         .filter(|p| p.join(rig_campaign::record::JOURNAL).is_file())
         .filter(|p| {
-            !p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with(ABANDONED))
+            !p.file_name().is_some_and(|n| {
+                let n = n.to_string_lossy();
+                n.starts_with(ABANDONED) || n.starts_with(DAMAGED)
+            })
         })
         .collect();
     runs.sort();
     runs
 }
 
-/// The cell's finished run, if it has one.
+/// The cell's finished run, if it is marked done.
 pub fn finished_run(dir: &Path) -> Option<PathBuf> {
-    cell_runs(dir)
-        .into_iter()
-        .find(|r| Journal::read(r).is_ok_and(|j| j.standing() == Standing::Finished))
+    let text = rig_campaign::fixtures::read(&dir.join(DONE)).ok()?;
+    let mark: DoneMark = serde_json::from_str(&text).ok()?;
+    // The mark names a folder of this cell, never a path elsewhere.
+    let run = rig_campaign::store::inside(dir, &mark.run).ok()?;
+    (mark.run.chars().all(|c| c != '/') && run.join(rig_campaign::record::JOURNAL).is_file())
+        .then_some(run)
+}
+
+/// Make the cell's finished `run` durable, then mark the cell done.
+fn mark_done(dir: &Path, run: &Path) -> Result<(), SweepError> {
+    sync_run(run).map_err(io(run))?;
+    let mark = DoneMark {
+        run: run
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    };
+    let path = dir.join(DONE);
+    let text = serde_json::to_string_pretty(&mark).unwrap_or_default() + "\n";
+    write_atomic(&path, text.as_bytes()).map_err(io(&path))
+}
+
+/// Set the run folder `run` aside under `prefix`, kept but no longer taken
+/// for the cell's run.
+fn set_aside(dir: &Path, run: &Path, prefix: &str) -> Result<(), SweepError> {
+    let name = run
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let aside = dir.join(format!("{prefix}{name}"));
+    std::fs::rename(run, &aside).map_err(io(run))
+}
+
+/// Whether a run's failure says what it left cannot be gone on with (its
+/// journal or files damaged), rather than that the run itself failed.
+fn is_damage(error: &RunError) -> bool {
+    matches!(error, RunError::Record(_) | RunError::Resume { .. })
 }
 
 /// Run every cell of shard `of` under `out`, telling `progress` about each;
@@ -113,33 +165,71 @@ fn run_cell(
         return Ok(CellDone::Before(run));
     }
     let station_file = write_cell(sweep, cell, dir)?;
-    // A run that stopped part-way goes on from its journal, from its own
-    // copies of the campaign and station.
-    let unfinished = match cell_runs(dir).into_iter().last() {
-        // Killed before its journal began: nothing to go on from. Kept,
-        // set aside under a name no later look takes for a run.
-        Some(run) if !began(&run) => {
-            let name = run
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let aside = dir.join(format!("{ABANDONED}{name}"));
-            std::fs::rename(&run, &aside).map_err(io(&run))?;
-            None
+    let mut last = cell_runs(dir).into_iter().last();
+    // Killed before its journal began: nothing to go on from.
+    if let Some(run) = last.take_if(|run| !began(run)) {
+        set_aside(dir, &run, ABANDONED)?;
+    }
+    // Finished but not marked: the shard stopped (or the power went)
+    // between the run's end and its mark. Its report is made again, which
+    // checks every file against the journal; whole, it is made durable and
+    // marked, and damaged, run again.
+    if let Some(run) =
+        last.take_if(|run| Journal::read(run).is_ok_and(|j| j.standing() == Standing::Finished))
+    {
+        match rig_report::finish_run_with(&run, Durability::AtEnd) {
+            Ok(_) => {
+                mark_done(dir, &run)?;
+                return Ok(CellDone::Before(run));
+            }
+            Err(_) => set_aside(dir, &run, DAMAGED)?,
         }
-        other => other,
-    };
-    let (campaign, station, resume) = match &unfinished {
-        Some(run) => {
-            let recorded = load_run(run).map_err(|e| failed(e.to_string()))?;
-            (recorded.campaign, recorded.station, Some(run.clone()))
+    }
+    // Stopped part-way: it goes on from its journal, from its own copies of
+    // the campaign and station, unless what it left is damaged.
+    if let Some(run) = last.take() {
+        match load_run(&run) {
+            Ok(recorded) => match run_one(
+                cell,
+                dir,
+                jobs,
+                cancel.clone(),
+                (&recorded.campaign, &recorded.station),
+                Some(run.clone()),
+            ) {
+                Err(error) if is_damage(&error) => set_aside(dir, &run, DAMAGED)?,
+                outcome => return finish(cell, dir, outcome.map_err(|e| failed(e.to_string()))?),
+            },
+            Err(_) => set_aside(dir, &run, DAMAGED)?,
         }
-        None => (
-            sweep.campaign.clone(),
-            load_station(&station_file).map_err(|e| failed(e.to_string()))?,
-            None,
-        ),
-    };
+    }
+    let station = load_station(&station_file).map_err(|e| failed(e.to_string()))?;
+    let outcome = run_one(cell, dir, jobs, cancel, (&sweep.campaign, &station), None)
+        .map_err(|e| failed(e.to_string()))?;
+    finish(cell, dir, outcome)
+}
+
+/// The report of the cell's finished `run`, then its mark.
+fn finish(cell: &Cell, dir: &Path, run: PathBuf) -> Result<CellDone, SweepError> {
+    rig_report::finish_run_with(&run, Durability::AtEnd).map_err(|e| SweepError::Run {
+        cell: cell.id.clone(),
+        error: e.to_string(),
+    })?;
+    mark_done(dir, &run)?;
+    Ok(CellDone::Ran(run))
+}
+
+/// Run (or, with `resume`, go on with) the cell's campaign on its station
+/// in virtual time, written to be made durable at its end; the run's
+/// folder.
+fn run_one(
+    cell: &Cell,
+    dir: &Path,
+    jobs: usize,
+    cancel: watch::Receiver<bool>,
+    (campaign, station): (&rig_campaign::Campaign, &rig_campaign::Station),
+    resume: Option<PathBuf>,
+) -> Result<PathBuf, RunError> {
     let options = RunOptions {
         out_root: dir.to_path_buf(),
         seed: Some(cell.seed),
@@ -147,23 +237,21 @@ fn run_cell(
         claims: Some(rig_report::paper::PAPER.to_string()),
         judge: Some(std::sync::Arc::new(rig_report::limits::LabJudge)),
         jobs,
+        durability: Durability::AtEnd,
         ..RunOptions::default()
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .start_paused(true)
         .build()
-        .map_err(|e| failed(format!("starting the async runtime: {e}")))?;
-    let outcome = runtime
-        .block_on(run_campaign(
-            &campaign,
-            &station,
-            &options,
-            &mut Quiet,
-            &rig_analysis::trials::PaperTrials,
-            cancel,
-        ))
-        .map_err(|e| failed(e.to_string()))?;
-    rig_report::finish_run(&outcome.dir).map_err(|e| failed(e.to_string()))?;
-    Ok(CellDone::Ran(outcome.dir))
+        .map_err(|e| RunError::Station(format!("starting the async runtime: {e}")))?;
+    let outcome = runtime.block_on(run_campaign(
+        campaign,
+        station,
+        &options,
+        &mut Quiet,
+        &rig_analysis::trials::PaperTrials,
+        cancel,
+    ))?;
+    Ok(outcome.dir)
 }
