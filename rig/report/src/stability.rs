@@ -1,6 +1,7 @@
 //! Verdict stability over seeds: the same campaign run with many seeds
 //! (`rig run FILE --seeds 1..20`), each claim's share of each verdict, and
-//! the claims that flip in more than [`FRAGILE_FLIPS`] runs marked fragile;
+//! the claims whose minority verdict turns up in more than a tenth of the
+//! runs that decided them ([`FRAGILE_SHARE`]: 2 of 20) marked fragile;
 //! with the closed-loop stop hits pooled over every run, since a rate of
 //! about 1 in 10 cannot be judged from ten trials. Written as
 //! `stability.md` and `stability.csv` in the sweep's folder.
@@ -14,9 +15,25 @@ use rig_analysis::stats::proportion_interval;
 use rig_campaign::store::write_atomic;
 use std::path::{Path, PathBuf};
 
-/// A claim whose minority verdict turns up in more runs than this (of 20)
-/// is fragile.
-pub const FRAGILE_FLIPS: usize = 2;
+/// A claim whose minority verdict turns up in more than one in this many of
+/// the runs that decided it is fragile: more than 2 of 20, and with fewer
+/// seeds (a design point's 5) any minority at all, so the mark can be
+/// earned by any number of runs.
+pub const FRAGILE_SHARE: usize = 10;
+
+/// How a claim's verdicts over the runs stand, from its counts
+/// (consistent, inconsistent, not measured).
+fn standing(n: &[usize; 3]) -> &'static str {
+    let decided = n[0] + n[1];
+    let minority = n[0].min(n[1]);
+    if decided == 0 {
+        "not measured"
+    } else if minority * FRAGILE_SHARE > decided {
+        "fragile"
+    } else {
+        "stable"
+    }
+}
 
 /// Write the stability table of the runs in `dirs` (one per seed, listed in
 /// `seeds`) into `out`.
@@ -63,16 +80,8 @@ pub fn write_stability(
         .iter()
         .zip(&counts)
         .map(|(c, n)| {
-            let decided = n[0] + n[1];
-            let minority = n[0].min(n[1]);
-            let stability = if decided == 0 {
-                "not measured".to_string()
-            } else if minority > FRAGILE_FLIPS {
-                fragile += 1;
-                "fragile".to_string()
-            } else {
-                "stable".to_string()
-            };
+            let stability = standing(n).to_string();
+            fragile += usize::from(stability == "fragile");
             vec![
                 c.id.clone(),
                 match c.role {
@@ -122,7 +131,7 @@ pub fn write_stability(
     let blocks = vec![
         Block::Heading(1, "Verdict stability over seeds".into()),
         Block::Para(format!(
-            "The same campaign run {runs} times ({seeds_text}) on the emulated station; each claim's verdicts counted over the runs. A claim whose minority verdict turns up in more than {FRAGILE_FLIPS} runs is fragile: {fragile} of {} are.",
+            "The same campaign run {runs} times ({seeds_text}) on the emulated station; each claim's verdicts counted over the runs. A claim whose minority verdict turns up in more than one in {FRAGILE_SHARE} of the runs that decided it is fragile: {fragile} of {} are.",
             claims.len()
         )),
         Block::Table(head.clone(), rows.clone()),
@@ -225,4 +234,23 @@ pub fn write_stability(
             summary: "stop hits pooled over the runs".into(),
         },
     ])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::standing;
+
+    #[test]
+    fn fragile_is_a_minority_of_more_than_a_tenth_for_any_number_of_runs() {
+        assert_eq!(standing(&[18, 2, 0]), "stable");
+        assert_eq!(standing(&[3, 17, 0]), "fragile");
+        assert_eq!(standing(&[20, 0, 0]), "stable");
+        // Five seeds: one run the other way is a fifth.
+        assert_eq!(standing(&[4, 1, 0]), "fragile");
+        assert_eq!(standing(&[0, 5, 0]), "stable");
+        // Only the runs that decided count.
+        assert_eq!(standing(&[9, 1, 10]), "stable");
+        assert_eq!(standing(&[8, 1, 11]), "fragile");
+        assert_eq!(standing(&[0, 0, 5]), "not measured");
+    }
 }
