@@ -57,6 +57,7 @@ quiet=$(value compare_seed_pairs_quiet)
 sweep_speedup=$(value sweep_two_shards_speedup)
 sweep_vs_jobs=$(value sweep_two_shards_vs_jobs2)
 sweep_ceiling=$(value machine_two_thread_ceiling)
+sweep_copies=$(value sweep_two_copies_ceiling)
 slurm_overhead=$(value slurm_overhead_per_task_s)
 {
   echo "# Benchmarks"
@@ -85,7 +86,8 @@ slurm_overhead=$(value slurm_overhead_per_task_s)
   echo "| protocols/ci.toml (issue 17), wall time on the emulated station | ${ci_wall} s | 60 s | $(verdict "$ci_wall" 60 max) |"
   echo "| rig compare (issue 17): seed pairs of ci.toml with no significant difference | $quiet of 20 | 18 of 20 | $(verdict "$quiet" 18 min) |"
   echo "| sweep (issue 20): two local shards against one, 2 cores | ${sweep_speedup}x | close to 2x | (reported) |"
-  echo "| sweep: this machine's ceiling (CPU-bound work, 2 threads against 1) | ${sweep_ceiling}x | | (reported) |"
+  echo "| sweep: this machine's ceiling (CPU-bound arithmetic, 2 threads against 1) | ${sweep_ceiling}x | | (reported) |"
+  echo "| sweep: this workload's ceiling (two copies of the whole sweep at once against one) | ${sweep_copies}x | | (reported) |"
   echo "| sweep: two local shards against one shard with --jobs 2 | ${sweep_vs_jobs}x | | (reported) |"
   echo "| sweep: Slurm overhead per task (one-node cluster, 8 tasks) | ${slurm_overhead} s | | (reported) |"
   echo

@@ -5,9 +5,11 @@
 //! use both cores for their trials, `--jobs 2`); and, where a Slurm
 //! cluster answers (`scripts/slurm/setup.sh`), the overhead per task of
 //! the same sweep as an 8-task array against 8 shards run here, two at a
-//! time. Beside them, what the machine itself gives: the same CPU-bound
-//! work on two threads against one (the ceiling for two shards), and the
-//! merge's share of the wall time (done once, whatever the shards).
+//! time. Beside them, what the machine itself gives: CPU-bound arithmetic
+//! on two threads against one, and two whole copies of the one-shard sweep
+//! run at once against one alone (the ceiling for two shards of this
+//! work: nothing shared but the machine), and the merge's share of the wall
+//! time (done once, whatever the shards).
 //! Medians of interleaved repeats; the machine's load is printed.
 //! `cargo bench --bench sweep`; `cargo test --benches` runs it once.
 
@@ -17,9 +19,17 @@ use std::time::Instant;
 
 const SWEEP: &str = "benches/sweeps/throughput.toml";
 
-fn median(mut v: Vec<f64>) -> f64 {
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// "fastest-slowest" of the repeats, to print beside a median.
+fn spread(v: &[f64]) -> String {
+    let low = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let high = v.iter().copied().fold(0.0, f64::max);
+    format!("{low:.2}-{high:.2}")
 }
 
 fn timed(args: &[&str], out: &Path) -> f64 {
@@ -39,6 +49,31 @@ fn timed(args: &[&str], out: &Path) -> f64 {
         String::from_utf8_lossy(&result.stderr)
     );
     wall
+}
+
+/// Seconds for two copies of the same whole one-shard sweep run at once,
+/// each in its own folder: what this workload itself gets from two cores
+/// with nothing shared between the processes but the machine.
+fn two_copies(out: &Path) -> f64 {
+    let _ = std::fs::remove_dir_all(out);
+    let start = Instant::now();
+    let children: Vec<_> = ["a", "b"]
+        .iter()
+        .map(|copy| {
+            Command::new(env!("CARGO_BIN_EXE_rig"))
+                .args(["run", "--shard", "1/1", SWEEP, "--jobs", "1", "--out"])
+                .arg(out.join(copy))
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .expect("rig runs")
+        })
+        .collect();
+    for mut child in children {
+        assert!(child.wait().expect("rig runs").success());
+    }
+    start.elapsed().as_secs_f64()
 }
 
 /// Seconds for `threads` threads each to do the same fixed CPU-bound work
@@ -73,6 +108,7 @@ fn main() {
     let cells = 16.0;
     let (mut one, mut two, mut jobs2) = (Vec::new(), Vec::new(), Vec::new());
     let (mut merge, mut ceiling) = (Vec::new(), Vec::new());
+    let (mut alone, mut copies) = (Vec::new(), Vec::new());
     for _ in 0..repeats {
         one.push(timed(
             &["sweep", "run", SWEEP, "--shards", "1", "--max-running", "1"],
@@ -91,6 +127,11 @@ fn main() {
         // Two threads doing one thread's work each: 2 when the two cores
         // are whole, less when they share what is under them.
         ceiling.push(2.0 * cpu_bound(1, steps) / cpu_bound(2, steps));
+        alone.push(timed(
+            &["run", "--shard", "1/1", SWEEP, "--jobs", "1"],
+            &out,
+        ));
+        copies.push(two_copies(&out));
         two.push(timed(
             &["sweep", "run", SWEEP, "--shards", "2", "--max-running", "2"],
             &out,
@@ -100,19 +141,25 @@ fn main() {
             &out,
         ));
     }
-    let (one, two, jobs2) = (median(one), median(two), median(jobs2));
-    let (merge, ceiling) = (median(merge), median(ceiling));
-    println!("16-cell sweep, {repeats} interleaved repeats, medians:");
+    let spreads = [spread(&one), spread(&two), spread(&jobs2)];
+    let (one, two, jobs2) = (median(&one), median(&two), median(&jobs2));
+    let (merge, ceiling) = (median(&merge), median(&ceiling));
+    let (alone, copies) = (median(&alone), median(&copies));
+    let workload_ceiling = 2.0 * alone / copies;
+    println!("16-cell sweep, {repeats} interleaved repeats, medians (fastest-slowest):");
     println!(
-        "  1 shard  (1 trial at a time):       {one:.2} s, {:.2} cells/s",
+        "  1 shard  (1 trial at a time):       {one:.2} s ({}), {:.2} cells/s",
+        spreads[0],
         cells / one
     );
     println!(
-        "  2 shards side by side (1 each):     {two:.2} s, {:.2} cells/s",
+        "  2 shards side by side (1 each):     {two:.2} s ({}), {:.2} cells/s",
+        spreads[1],
         cells / two
     );
     println!(
-        "  1 shard, trials 2 at a time (--jobs 2): {jobs2:.2} s, {:.2} cells/s",
+        "  1 shard, trials 2 at a time (--jobs 2): {jobs2:.2} s ({}), {:.2} cells/s",
+        spreads[2],
         cells / jobs2
     );
     println!(
@@ -125,7 +172,10 @@ fn main() {
         (one - merge) / (two - merge)
     );
     println!(
-        "  this machine's ceiling: CPU-bound work on 2 threads ran {ceiling:.2}x the work of 1 in the same time"
+        "  this machine's ceiling: CPU-bound arithmetic on 2 threads ran {ceiling:.2}x the work of 1 in the same time"
+    );
+    println!(
+        "  this workload's ceiling: the whole sweep as one shard took {alone:.2} s alone, two copies of it at once {copies:.2} s: {workload_ceiling:.2}x the work"
     );
     let slurm_up = Command::new("sinfo")
         .args(["-h", "-o", "%T"])
@@ -152,7 +202,7 @@ fn main() {
                 &out,
             ));
         }
-        let (cluster, here) = (median(cluster), median(here));
+        let (cluster, here) = (median(&cluster), median(&here));
         let per_task = (cluster - here) / 8.0;
         println!(
             "  Slurm (one node, 8 tasks, 2 at a time): {cluster:.2} s against {here:.2} s here: {per_task:.2} s overhead per task"
@@ -164,7 +214,7 @@ fn main() {
     };
     println!("load average after: {}", load());
     println!(
-        "SUMMARY sweep_two_shards_speedup={:.2} sweep_two_shards_vs_jobs2={:.2} machine_two_thread_ceiling={ceiling:.2} slurm_overhead_per_task_s={}",
+        "SUMMARY sweep_two_shards_speedup={:.2} sweep_two_shards_vs_jobs2={:.2} machine_two_thread_ceiling={ceiling:.2} sweep_two_copies_ceiling={workload_ceiling:.2} slurm_overhead_per_task_s={}",
         one / two,
         jobs2 / two,
         overhead.replace(' ', "_")
