@@ -289,6 +289,21 @@ pub(crate) async fn run_battery(
     })
 }
 
+/// Resends a longer recording makes room for at most: a link that resent
+/// more commands than this in one attempt is failing, not slow, and the
+/// attempts left end the trial rather than a recording of minutes.
+const MAX_LATE_RESENDS: u64 = 10;
+
+/// The samples to record, in place of `samples`, after an attempt whose
+/// actuation `resends` commands sent again moved past its recording: room
+/// for that many more reply timeouts (the protocol's own margin covers
+/// one resend of each queue), up to [`MAX_LATE_RESENDS`].
+fn longer_recording(samples: u32, resends: u64, reply_timeout: std::time::Duration) -> u32 {
+    let resends = resends.min(MAX_LATE_RESENDS) as f64;
+    let extra = reply_timeout.as_secs_f64() * resends * crate::protocols::TELEMETRY_HZ;
+    samples.saturating_add(extra.ceil().min(f64::from(u32::MAX)) as u32)
+}
+
 /// One trial of a battery, to its journal entry; `Ok(true)` if it took
 /// more than one attempt.
 async fn battery_trial(
@@ -306,6 +321,9 @@ async fn battery_trial(
     let seed = trial_seed(env.seed, position, trial.index);
     let role = env.station.robot.as_ref().expect("the bench had a robot");
     let mut attempt = 1;
+    // The trial as this attempt runs it: after an attempt whose actuation
+    // came too late for its recording, the next ones record longer.
+    let mut this = trial.clone();
     let (robot, samples, result) = loop {
         let mut robot = bench.robot(seed, attempt).await?;
         if trial.measure == Measure::TurnPath
@@ -322,7 +340,7 @@ async fn battery_trial(
         let outcome = tokio::select! {
             biased;
             _ = cancelled(&mut cancel) => None,
-            r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, trial, &mut no_progress) => Some(r),
+            r = robot_trial(&mut robot.robot, &mut hands, &battery.gains, &this, &mut no_progress) => Some(r),
         };
         journal_answers(
             sink,
@@ -381,6 +399,14 @@ async fn battery_trial(
                             battery.name, trial.index
                         );
                         sink.write_data(&file, &telemetry_csv(&role.layout, &samples))?;
+                        // Each resend moved the flick later by up to a
+                        // reply timeout: the next attempt records that much
+                        // longer, so as many resends again still fit.
+                        this.samples = this.samples.max(longer_recording(
+                            trial.samples,
+                            resends,
+                            robot.robot.link().reply_timeout,
+                        ));
                         let e = TrialError::LateActuation { resends, why };
                         let at = Attempt {
                             protocol: &battery.name,
@@ -583,4 +609,20 @@ async fn slope_bisection(
     sink.trial_done(&slope.name, index, mu, "dimensionless");
     bench.give_back(robot);
     Ok(())
+}
+
+#[cfg(test)]
+mod late_tests {
+    use super::longer_recording;
+    use std::time::Duration;
+
+    #[test]
+    fn a_late_actuation_buys_a_reply_timeout_of_recording_per_resend() {
+        let reply = Duration::from_millis(300);
+        // 300 ms at 150 Hz is 45 samples a resend.
+        assert_eq!(longer_recording(300, 1, reply), 345);
+        assert_eq!(longer_recording(300, 3, reply), 435);
+        // Bounded: a failing link does not ask for minutes of flash.
+        assert_eq!(longer_recording(300, 1_000_000, reply), 750);
+    }
 }
