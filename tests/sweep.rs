@@ -24,6 +24,22 @@ fn shard(k: usize, n: usize, out: &Path) -> (i32, String, String) {
     ])
 }
 
+/// The sweep run in one process under `dir/whole` and merged into
+/// `dir/merged-whole`, which is returned.
+fn merged_in_one_process(dir: &Path) -> PathBuf {
+    let whole = dir.join("whole");
+    let (code, _, err) = shard(1, 1, &whole);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("4 design points") && err.contains("8 runs"),
+        "the size is stated first: {err}"
+    );
+    let merged = dir.join("merged-whole");
+    let (code, _, err) = merge(&[&whole], &merged);
+    assert_eq!(code, 0, "{err}");
+    merged
+}
+
 fn merge(dirs: &[&Path], out: &Path) -> (i32, String, String) {
     let mut args = vec!["merge".to_string()];
     args.extend(dirs.iter().map(|d| d.display().to_string()));
@@ -36,15 +52,7 @@ fn merge(dirs: &[&Path], out: &Path) -> (i32, String, String) {
 fn shards_in_any_order_and_a_killed_shard_run_again_merge_to_the_bytes_of_one_process() {
     let dir = scratch("sweep-shards");
     // One process, every cell.
-    let whole = dir.join("whole");
-    let (code, _, err) = shard(1, 1, &whole);
-    assert_eq!(code, 0, "{err}");
-    assert!(
-        err.contains("4 design points") && err.contains("8 runs"),
-        "the size is stated first: {err}"
-    );
-    let (code, _, err) = merge(&[&whole], &dir.join("merged-whole"));
-    assert_eq!(code, 0, "{err}");
+    merged_in_one_process(&dir);
 
     // Three shards, each in its own folder as on three machines, run last
     // first; the middle one killed part-way and run again.
@@ -357,11 +365,7 @@ fn cells_left_as_a_power_cut_could_leave_them_are_checked_and_run_again() {
     // data file missing, a journal garbled or cut short. Each is found
     // when the shard runs again, and the merge is that of a clean run.
     let dir = scratch("sweep-power-cut");
-    let clean = dir.join("clean");
-    let (code, _, err) = shard(1, 1, &clean);
-    assert_eq!(code, 0, "{err}");
-    let (code, _, err) = merge(&[&clean], &dir.join("merged-clean"));
-    assert_eq!(code, 0, "{err}");
+    let clean = merged_in_one_process(&dir);
 
     let cut = dir.join("cut");
     let (code, _, err) = shard(1, 1, &cut);
@@ -425,7 +429,7 @@ fn cells_left_as_a_power_cut_could_leave_them_are_checked_and_run_again() {
     let (code, _, err) = merge(&[&cut], &dir.join("merged-cut"));
     assert_eq!(code, 0, "{err}");
     assert!(
-        files_under(&dir.join("merged-cut")) == files_under(&dir.join("merged-clean")),
+        files_under(&dir.join("merged-cut")) == files_under(&clean),
         "the merge of the mended cells is that of a clean run"
     );
     std::fs::remove_dir_all(dir).ok();
@@ -438,11 +442,7 @@ fn a_shard_killed_in_a_local_sweep_is_run_once_more_and_merges_as_one_process() 
     // (cell 2 finished before, cell 6 goes on from its journal), and the
     // merge is byte for byte that of the sweep in one process.
     let dir = scratch("sweep-local-retry");
-    let whole = dir.join("whole");
-    let (code, _, err) = shard(1, 1, &whole);
-    assert_eq!(code, 0, "{err}");
-    let (code, _, err) = merge(&[&whole], &dir.join("merged-whole"));
-    assert_eq!(code, 0, "{err}");
+    let whole = merged_in_one_process(&dir);
 
     let out = dir.join("local");
     let killer = {
@@ -483,7 +483,7 @@ fn a_shard_killed_in_a_local_sweep_is_run_once_more_and_merges_as_one_process() 
         "the second go did only what was left: {log}"
     );
     assert!(
-        files_under(&out.join("small/merged")) == files_under(&dir.join("merged-whole")),
+        files_under(&out.join("small/merged")) == files_under(&whole),
         "the merge after the retry is that of one process"
     );
     std::fs::remove_dir_all(dir).ok();
