@@ -476,7 +476,8 @@ fn one_leg_frequency(
 /// starts before the move and tail queues are sent, so it must cover one
 /// resend of each (the driver's 300 ms reply timeout, twice), plus 100 ms.
 /// A link slower than that fails the trial's window, and the trial is
-/// tried again.
+/// tried again with room for as many resends as that attempt saw
+/// (`robot_run::longer_recording`).
 pub const TELEMETRY_MARGIN_S: f64 = 0.7;
 
 /// Samples for a trial of `duration`, with [`TELEMETRY_MARGIN_S`].
