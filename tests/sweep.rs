@@ -348,7 +348,7 @@ fn only_run(cell: &Path) -> PathBuf {
     let runs: Vec<PathBuf> = std::fs::read_dir(cell)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.is_dir())
+        .filter(|p| p.is_dir() && !p.is_symlink())
         .filter(|p| {
             let name = p.file_name().unwrap().to_string_lossy().into_owned();
             !name.starts_with("damaged-") && !name.starts_with("abandoned-")
@@ -371,7 +371,7 @@ fn cells_left_as_a_power_cut_could_leave_them_are_checked_and_run_again() {
     let (code, _, err) = shard(1, 1, &cut);
     assert_eq!(code, 0, "{err}");
     let cell = |n: usize| cut.join(format!("small/cells/cell-{n:05}"));
-    for n in 1..=4 {
+    for n in 1..=6 {
         std::fs::remove_file(cell(n).join("done.json")).unwrap();
     }
     // 1: whole, only the mark lost. 2: a trial's telemetry lost.
@@ -395,9 +395,31 @@ fn cells_left_as_a_power_cut_could_leave_them_are_checked_and_run_again() {
     let text = std::fs::read(&journal4).unwrap();
     std::fs::write(&journal4, &text[..text.len() / 3]).unwrap();
 
+    // 5: its mark names a link to another cell's run. 6: a FIFO where a
+    // trial's telemetry was (reading it would never end).
+    let run5 = only_run(&cell(5));
+    std::os::unix::fs::symlink(only_run(&cell(7)), cell(5).join("elsewhere")).unwrap();
+    std::fs::write(cell(5).join("done.json"), r#"{"run": "elsewhere"}"#).unwrap();
+    let run6 = only_run(&cell(6));
+    let trial6 = files_under(&run6)
+        .into_keys()
+        .find(|p| {
+            p.to_string_lossy().contains("trial-") && p.extension().is_some_and(|e| e == "csv")
+        })
+        .unwrap();
+    std::fs::remove_file(run6.join(&trial6)).unwrap();
+    let made = Command::new("mkfifo")
+        .arg(run6.join(&trial6))
+        .status()
+        .unwrap();
+    assert!(made.success());
+
     let (code, _, err) = shard(1, 1, &cut);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("cell-00001 (1 of 8) finished before"), "{err}");
+    assert!(err.contains("cell-00005 (5 of 8) finished before"), "{err}");
+    assert_eq!(only_run(&cell(5)), run5, "its own whole run, marked");
+    assert!(err.contains("cell-00006 (6 of 8) ran"), "{err}");
     assert_eq!(
         only_run(&cell(1)),
         whole,
@@ -423,7 +445,7 @@ fn cells_left_as_a_power_cut_could_leave_them_are_checked_and_run_again() {
                 .collect::<Vec<_>>()
         );
     }
-    for n in 1..=4 {
+    for n in 1..=6 {
         assert!(cell(n).join("done.json").is_file(), "cell {n} marked");
     }
     let (code, _, err) = merge(&[&cut], &dir.join("merged-cut"));
@@ -486,5 +508,46 @@ fn a_shard_killed_in_a_local_sweep_is_run_once_more_and_merges_as_one_process() 
         files_under(&out.join("small/merged")) == files_under(&whole),
         "the merge after the retry is that of one process"
     );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn the_same_shard_started_twice_is_refused_without_touching_the_first() {
+    // The first process is stopped part-way through its cell; the second,
+    // the same shard in the same folder, is refused at that cell and sets
+    // nothing aside; the first, let go on, finishes and merges as one
+    // process.
+    let dir = scratch("sweep-twice");
+    let whole = merged_in_one_process(&dir);
+    let out = dir.join("twice");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["run", "--shard", "1/4", SWEEP, "--out"])
+        .arg(&out)
+        .current_dir(ROOT)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let cell = out.join("small/cells/cell-00001");
+    let pid = stop_shard_in_cell("1/4", &out, &cell, Duration::from_secs(300));
+    let (code, _, err) = shard(1, 4, &out);
+    let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT);
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        err.contains("another process is working on this cell"),
+        "{err}"
+    );
+    let set_aside = std::fs::read_dir(&cell).unwrap().any(|e| {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        name.starts_with("damaged-") || name.starts_with("abandoned-")
+    });
+    assert!(!set_aside, "nothing of the first process's set aside");
+    assert!(first.wait().unwrap().success());
+    for k in 2..=4 {
+        let (code, _, err) = shard(k, 4, &out);
+        assert_eq!(code, 0, "{err}");
+    }
+    let (code, _, err) = merge(&[&out], &dir.join("merged-twice"));
+    assert_eq!(code, 0, "{err}");
+    assert!(files_under(&dir.join("merged-twice")) == files_under(&whole));
     std::fs::remove_dir_all(dir).ok();
 }

@@ -168,13 +168,18 @@ fn shard_process(shard: &str, out: &Path) -> Option<i32> {
     })
 }
 
-/// Kill the shard process `rig run --shard SHARD` writing under `out`
-/// (SIGKILL, as a node failure or the OOM killer would), part-way through
-/// the cell in `cell`: from the moment it appears it is let run a
-/// millisecond at a time (SIGSTOP, SIGCONT) until that cell's journal has
-/// begun, so it cannot finish before the kill. Panics after `within` if
-/// the shard never appears or never reaches the cell.
-pub fn kill_shard_in_cell(shard: &str, out: &Path, cell: &Path, within: std::time::Duration) {
+/// Stop (SIGSTOP) the shard process `rig run --shard SHARD` writing under
+/// `out` part-way through the cell in `cell`: from the moment it appears it
+/// is let run a millisecond at a time (SIGSTOP, SIGCONT) until that cell's
+/// journal has begun, so it cannot finish before. Returns it, stopped.
+/// Panics after `within` if the shard never appears or never reaches the
+/// cell.
+pub fn stop_shard_in_cell(
+    shard: &str,
+    out: &Path,
+    cell: &Path,
+    within: std::time::Duration,
+) -> nix::unistd::Pid {
     use nix::sys::signal::{Signal, kill};
     use nix::unistd::Pid;
     let deadline = std::time::Instant::now() + within;
@@ -199,7 +204,7 @@ pub fn kill_shard_in_cell(shard: &str, out: &Path, cell: &Path, within: std::tim
     loop {
         let _ = kill(pid, Signal::SIGSTOP);
         if began() {
-            break;
+            return pid;
         }
         assert!(
             std::time::Instant::now() < deadline,
@@ -209,6 +214,14 @@ pub fn kill_shard_in_cell(shard: &str, out: &Path, cell: &Path, within: std::tim
         let _ = kill(pid, Signal::SIGCONT);
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
+}
+
+/// Kill the shard process `rig run --shard SHARD` writing under `out`
+/// (SIGKILL, as a node failure or the OOM killer would), part-way through
+/// the cell in `cell` ([`stop_shard_in_cell`]).
+pub fn kill_shard_in_cell(shard: &str, out: &Path, cell: &Path, within: std::time::Duration) {
+    use nix::sys::signal::{Signal, kill};
+    let pid = stop_shard_in_cell(shard, out, cell, within);
     let _ = kill(pid, Signal::SIGKILL);
     let _ = kill(pid, Signal::SIGCONT);
 }

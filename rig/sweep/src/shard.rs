@@ -41,6 +41,9 @@ const DAMAGED: &str = "damaged-";
 /// The cell's mark that its run finished and is durable, naming the run.
 pub const DONE: &str = "done.json";
 
+/// The file a process holds locked while it works on a cell.
+const CELL_LOCK: &str = "cell.lock";
+
 #[derive(serde::Serialize, serde::Deserialize)]
 struct DoneMark {
     run: String,
@@ -59,6 +62,8 @@ pub fn cell_runs(dir: &Path) -> Vec<PathBuf> {
         .into_iter()
         .flatten()
         .filter_map(Result::ok)
+        // A folder, not a link to one elsewhere.
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
         .map(|e| e.path())
         .filter(|p| p.join(rig_campaign::record::JOURNAL).is_file())
         .filter(|p| {
@@ -76,10 +81,11 @@ pub fn cell_runs(dir: &Path) -> Vec<PathBuf> {
 pub fn finished_run(dir: &Path) -> Option<PathBuf> {
     let text = rig_campaign::fixtures::read(&dir.join(DONE)).ok()?;
     let mark: DoneMark = serde_json::from_str(&text).ok()?;
-    // The mark names a folder of this cell, never a path elsewhere.
+    // The mark names one of this cell's own runs (a folder in it, not a
+    // link, not one set aside), and that run finished.
     let run = rig_campaign::store::inside(dir, &mark.run).ok()?;
-    (mark.run.chars().all(|c| c != '/') && run.join(rig_campaign::record::JOURNAL).is_file())
-        .then_some(run)
+    let own = cell_runs(dir).contains(&run);
+    (own && Journal::read(&run).is_ok_and(|j| j.standing() == Standing::Finished)).then_some(run)
 }
 
 /// Make the cell's finished `run` durable, then mark the cell done.
@@ -94,6 +100,31 @@ fn mark_done(dir: &Path, run: &Path) -> Result<(), SweepError> {
     let path = dir.join(DONE);
     let text = serde_json::to_string_pretty(&mark).unwrap_or_default() + "\n";
     write_atomic(&path, text.as_bytes()).map_err(io(&path))
+}
+
+/// Hold the cell for this process while it works on it (released when
+/// the file is dropped, or the process dies): a second process on the same
+/// cell, such as the same shard started twice, is refused rather than let
+/// it take a run the first is still writing for one to set aside.
+fn hold_cell(cell: &Cell, dir: &Path) -> Result<std::fs::File, SweepError> {
+    let path = dir.join(CELL_LOCK);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io(&path))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(SweepError::Run {
+            cell: cell.id.clone(),
+            error: format!(
+                "another process is working on this cell ({} is locked): is the same shard running twice? Let it finish, or stop it and run the shard again",
+                path.display()
+            ),
+        }),
+        Err(std::fs::TryLockError::Error(e)) => Err(io(&path)(e)),
+    }
 }
 
 /// Set the run folder `run` aside under `prefix`, kept but no longer taken
@@ -164,26 +195,38 @@ fn run_cell(
     if let Some(run) = finished_run(dir) {
         return Ok(CellDone::Before(run));
     }
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let _held = hold_cell(cell, dir)?;
+    // Another process may have finished the cell while this one waited.
+    if let Some(run) = finished_run(dir) {
+        return Ok(CellDone::Before(run));
+    }
     let station_file = write_cell(sweep, cell, dir)?;
+    let runs = cell_runs(dir);
+    // Finished but not marked: the shard stopped (or the power went)
+    // between the run's end and its mark. Whole (its journal, inputs and
+    // every file as the journal recorded them), it is reported again, made
+    // durable and marked; damaged, set aside and the cell run again.
+    if let Some(run) = runs
+        .iter()
+        .rev()
+        .find(|run| Journal::read(run).is_ok_and(|j| j.standing() == Standing::Finished))
+    {
+        let whole = load_run(run)
+            .ok()
+            .is_some_and(|r| rig_campaign::record::files::verify(run, &r.journal).is_ok());
+        if whole {
+            rig_report::finish_run_with(run, Durability::AtEnd)
+                .map_err(|e| failed(e.to_string()))?;
+            mark_done(dir, run)?;
+            return Ok(CellDone::Before(run.clone()));
+        }
+        set_aside(dir, run, DAMAGED)?;
+    }
     let mut last = cell_runs(dir).into_iter().last();
     // Killed before its journal began: nothing to go on from.
     if let Some(run) = last.take_if(|run| !began(run)) {
         set_aside(dir, &run, ABANDONED)?;
-    }
-    // Finished but not marked: the shard stopped (or the power went)
-    // between the run's end and its mark. Its report is made again, which
-    // checks every file against the journal; whole, it is made durable and
-    // marked, and damaged, run again.
-    if let Some(run) =
-        last.take_if(|run| Journal::read(run).is_ok_and(|j| j.standing() == Standing::Finished))
-    {
-        match rig_report::finish_run_with(&run, Durability::AtEnd) {
-            Ok(_) => {
-                mark_done(dir, &run)?;
-                return Ok(CellDone::Before(run));
-            }
-            Err(_) => set_aside(dir, &run, DAMAGED)?,
-        }
     }
     // Stopped part-way: it goes on from its journal, from its own copies of
     // the campaign and station, unless what it left is damaged.
