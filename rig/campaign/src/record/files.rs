@@ -25,16 +25,26 @@ fn rebuild(path: &str, journal: &Journal, campaign: &Campaign) -> Option<Vec<u8>
     })
 }
 
+/// A data file's bytes, or what is wrong with it: only a regular file is
+/// read (a FIFO or a device put in its place would block or never end).
+fn read_data(path: &Path) -> Result<Vec<u8>, &'static str> {
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => std::fs::read(path).map_err(|_| "cannot be read"),
+        Ok(_) => Err("is not a regular file"),
+        Err(_) => Err("is missing"),
+    }
+}
+
 /// Check every data file of the run in `dir` against its journaled hash
 /// without changing anything (for readers such as `rig compare`): says
 /// which are missing or changed.
 pub fn verify(dir: &Path, journal: &Journal) -> Result<(), String> {
     let mut wrong = Vec::new();
     for (line, file) in journal.files() {
-        let state = match std::fs::read(dir.join(&file.path)) {
+        let state = match read_data(&dir.join(&file.path)) {
             Ok(bytes) if sha256_hex(&bytes) == file.sha256 => continue,
             Ok(_) => "has changed since it was written",
-            Err(_) => "is missing",
+            Err(state) => state,
         };
         wrong.push(format!("{} {state} (journal line {line})", file.path));
     }
@@ -52,10 +62,10 @@ pub fn check(dir: &Path, journal: &Journal, campaign: &Campaign) -> Result<Vec<S
     let mut refused = Vec::new();
     for (line, file) in journal.files() {
         let path = dir.join(&file.path);
-        let state = match std::fs::read(&path) {
+        let state = match read_data(&path) {
             Ok(bytes) if sha256_hex(&bytes) == file.sha256 => continue,
             Ok(_) => "has changed since it was written",
-            Err(_) => "is missing",
+            Err(state) => state,
         };
         match rebuild(&file.path, journal, campaign) {
             Some(bytes) if sha256_hex(&bytes) == file.sha256 => {
