@@ -28,21 +28,26 @@ pub fn run_local(
     let exe = std::env::current_exe().context("finding rig's own program")?;
     let logs = sweep_dir(out, &sweep).join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    // Each go of a shard writes after what the ones before said (a shard
+    // run once more, or the same sweep run again into the same folder).
+    let again = std::cell::Cell::new(false);
     let start = |k: usize| -> Result<Child> {
-        // A shard run once more writes after what its first go said.
         let path = logs.join(format!("shard-{k}-of-{n}.log"));
-        let again = std::fs::metadata(&path).is_ok_and(|m| m.len() > 0);
         let mut log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&path)
             .with_context(|| format!("opening {}", path.display()))?;
-        if again {
+        {
             use std::io::Write;
-            writeln!(
-                log,
-                "\nrig sweep: shard {k} of {n} failed; running it once more"
-            )?;
+            if again.get() {
+                writeln!(
+                    log,
+                    "\nrig sweep: shard {k} of {n} failed; running it once more"
+                )?;
+            } else if log.metadata().is_ok_and(|m| m.len() > 0) {
+                writeln!(log, "\nrig sweep: shard {k} of {n} run again")?;
+            }
         }
         Ok(Command::new(&exe)
             .args(["run", "--shard", &format!("{k}/{n}")])
@@ -58,6 +63,7 @@ pub fn run_local(
     let mut failed = run_all(&(1..=n).collect::<Vec<_>>(), at_once, &start)?;
     if !failed.is_empty() {
         eprintln!("rig sweep: shards {failed:?} failed: running them once more");
+        again.set(true);
         failed = run_all(&failed, at_once, &start)?;
     }
     eprintln!(
