@@ -13,8 +13,8 @@
 //! `RIG_REQUIRE_BROWSER=1`, which `.ci/run` sets after installing it.
 
 mod common;
-use common::ROOT;
 use common::daemon::*;
+use common::{ROOT, skip_or_fail_unless};
 
 use fantoccini::{Client, Locator};
 use serde_json::Value;
@@ -167,12 +167,11 @@ async fn open_prompt(client: &Client) -> Option<(String, String, Vec<String>, St
 #[tokio::test]
 async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page() {
     let Some(driver_path) = which("chromedriver") else {
-        let why = "chromedriver is not installed (scripts/browser/setup.sh installs it)";
-        assert!(
-            std::env::var_os("RIG_REQUIRE_BROWSER").is_none(),
-            "RIG_REQUIRE_BROWSER is set but {why}"
+        skip_or_fail_unless(
+            "RIG_REQUIRE_BROWSER",
+            "console_browser",
+            "chromedriver is not installed (scripts/browser/setup.sh installs it)",
         );
-        eprintln!("SKIPPED: {why}");
         return;
     };
     let _ = std::fs::remove_file(shots().join("console.log"));

@@ -25,12 +25,11 @@ fn a_sweep_sharded_over_slurm_merges_to_the_bytes_of_one_process() {
                     .any(|l| matches!(l.trim(), "idle" | "mixed" | "allocated"))
         });
     if !up {
-        let why = "no Slurm cluster answers here (scripts/slurm/setup.sh starts a one-node one)";
-        assert!(
-            std::env::var_os("RIG_REQUIRE_SLURM").is_none(),
-            "RIG_REQUIRE_SLURM is set but {why}"
+        skip_or_fail_unless(
+            "RIG_REQUIRE_SLURM",
+            "slurm",
+            "no Slurm cluster answers here (scripts/slurm/setup.sh starts a one-node one)",
         );
-        eprintln!("SKIPPED: {why}");
         return;
     }
     let dir = scratch("slurm");

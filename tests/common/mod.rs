@@ -110,11 +110,18 @@ pub fn interop_required() -> bool {
 }
 
 /// Say on the terminal that `test` was skipped and why, or fail it when
-/// `.ci/run` requires the check. Straight to the terminal: the harness
-/// captures `eprintln!` of a passing test, and a skip must be seen.
+/// `.ci/run` requires the interop checks ([`skip_or_fail_unless`]).
 pub fn skip_or_fail(test: &str, why: &str) {
-    if interop_required() {
-        panic!("{test}: RIG_REQUIRE_INTEROP=1 but {why}");
+    skip_or_fail_unless("RIG_REQUIRE_INTEROP", test, why);
+}
+
+/// Say on the terminal that `test` was skipped and why, or fail it when
+/// `.ci/run` requires the check by setting `required` to 1. Straight to
+/// the terminal: the harness captures `eprintln!` of a passing test, and a
+/// skip must be seen.
+pub fn skip_or_fail_unless(required: &str, test: &str, why: &str) {
+    if std::env::var_os(required).is_some_and(|v| v == "1") {
+        panic!("{test}: {required}=1 but {why}");
     }
     let _ = writeln!(std::io::stderr(), "{test}: SKIPPED: {why}");
 }
