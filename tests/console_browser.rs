@@ -241,7 +241,12 @@ async fn a_campaign_runs_from_the_console_with_its_prompts_answered_in_the_page(
         if !s[7].as_bool().unwrap_or(true) {
             break;
         }
-        if let Some((text, hint, choices, timeout)) = open_prompt(&client).await {
+        if let Some((text, hint, choices, timeout)) = open_prompt(&client)
+            .await
+            // No choice enabled: the answer just clicked is on its way, and
+            // the dialog closes when the daemon has it.
+            .filter(|(_, _, choices, _)| !choices.is_empty())
+        {
             assert!(
                 timeout.contains("no answer") && timeout.contains("robot is stopped"),
                 "the dialog states the timeout and what happens then: {timeout:?}"
